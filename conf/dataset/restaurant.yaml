@@ -1,0 +1,3 @@
+# Restaurant Object Dataset: <root>/<category>/*.pcd
+name: restaurant
+root: ???

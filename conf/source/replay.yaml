@@ -1,0 +1,2 @@
+kind: replay
+path: ???

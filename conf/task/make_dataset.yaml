@@ -1,0 +1,3 @@
+defaults:
+  - /schema/task@_here_: make_dataset
+  - _self_

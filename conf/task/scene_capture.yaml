@@ -1,0 +1,3 @@
+defaults:
+  - /schema/task@_here_: scene_capture
+  - _self_

@@ -1,0 +1,146 @@
+"""Typed configuration of a run: the schema Hydra validates every override against.
+
+Group options live as YAML under ``conf/``; these dataclasses are their schema, so an
+unknown key, a wrong type or an unknown enum value fails before anything runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+
+class ViewSetupName(Enum):
+    orthographic = "orthographic"
+    orbit = "orbit"
+    sphere = "sphere"
+
+
+class ModalityName(Enum):
+    depth = "depth"
+    rgb = "rgb"
+    rgbd = "rgbd"
+
+
+class Pooling(Enum):
+    max = "max"
+    avg = "avg"
+    append = "append"
+
+
+class RGBEncoderName(Enum):
+    efficientnet_lite0 = "efficientnet_lite0"
+    vit = "vit"
+    histogram = "histogram"
+
+
+class SourceKind(Enum):
+    live = "live"
+    replay = "replay"
+
+
+@dataclass
+class ViewsConfig:
+    """Virtual viewpoint setup (paper III-B); counts, not angles."""
+
+    setup: ViewSetupName = ViewSetupName.orthographic
+    azimuths: int = 0  # orbit/sphere: views around the frame's Z axis
+    elevations: int = 0  # sphere: elevation levels spread over [-90, 90] degrees
+    elevation_deg: float = 30.0  # orbit: elevation of the ring, degrees
+    recognition_resolution: int = 64  # k for scale-invariant recognition views, pixels
+    grasp_resolution: int = 64  # k for fixed-size grasp views, pixels
+    grasp_side_m: float = 0.45  # l_g, side of the grasp projection plane, metres
+
+
+@dataclass
+class ModalityConfig:
+    """Which encoders form the object representation (paper V-C)."""
+
+    name: ModalityName = ModalityName.depth
+    rgb_encoder: RGBEncoderName = RGBEncoderName.efficientnet_lite0
+    rgb_resolution: int = 112  # encoder input side, pixels
+    vit_model: str = ""  # local directory or Hugging Face id already in the user's cache
+
+
+@dataclass
+class DatasetConfig:
+    """Recognition dataset: synthetic (rendered here) or a real one on disk."""
+
+    name: str = "synthetic"  # synthetic | washington | restaurant
+    categories: Any = 51  # a count (first n of the library) or a list of names
+    instances_per_category: int = 6
+    views_per_instance: int = 36  # per instance, over all camera elevations
+    elevations_deg: list[float] = field(default_factory=lambda: [30.0, 45.0, 60.0])
+    image_size: int = 160  # turntable camera resolution, pixels
+    seed: int = 0
+    root: str | None = None  # directory of a real dataset
+    frame_stride: int = 1  # real datasets: keep every n-th frame
+
+
+@dataclass
+class SourceConfig:
+    """Where perception frames come from: the live simulator or a recording."""
+
+    kind: SourceKind = SourceKind.live
+    path: str | None = None  # replay: an MCAP recording
+
+
+@dataclass
+class ProtocolConfig:
+    """Simulated user of the open-ended protocol (paper V-C)."""
+
+    tau: float = 0.75
+    breakpoint: int = 100
+    teach_views: int = 3
+
+
+@dataclass
+class SceneCaptureTask:
+    """A live pybullet scene seen by the fixed RGB-D camera, recorded frame by frame."""
+
+    name: str = "scene_capture"
+    scene: str = "pile"  # isolated | packed | pile | clutter
+    objects: int = 5
+    object_set: str = "synthetic"  # synthetic library, or a directory of URDF folders
+    episodes: int = 2
+
+
+@dataclass
+class MakeDatasetTask:
+    """Render the turntable recognition dataset into one (cached) recording."""
+
+    name: str = "make_dataset"
+
+
+TASKS: dict[str, type] = {
+    "scene_capture": SceneCaptureTask,
+    "make_dataset": MakeDatasetTask,
+}
+
+
+@dataclass
+class Config:
+    task: Any = MISSING
+    views: ViewsConfig = field(default_factory=ViewsConfig)
+    modality: ModalityConfig = field(default_factory=ModalityConfig)
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    source: SourceConfig = field(default_factory=SourceConfig)
+    protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
+    pooling: Pooling = Pooling.max
+    experiments: int = 10  # open-ended experiments; experiment i uses seed + i
+    seed: int = 0
+    cache_dir: str = "recordings/cache"  # content-hashed caches (datasets, meshes, features)
+    grasp_checkpoint: str = "mvlab/models/weights/grasp_net.pt"
+    torch_threads: int = 2
+
+
+def register_configs() -> None:
+    """Store the schemas in Hydra's ConfigStore (idempotent)."""
+    cs = ConfigStore.instance()
+    cs.store(name="mvlab_schema", node=Config)
+    for name, cls in TASKS.items():
+        cs.store(group="schema/task", name=name, node=cls)
