@@ -1,0 +1,67 @@
+"""The runner's typed config: bad overrides fail before anything runs, naming the problem."""
+
+import subprocess
+import sys
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
+
+from mvlab.run.app import CONF_DIR
+from mvlab.run.config import TASKS, register_configs
+
+
+def _compose(*overrides: str):
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+def test_defaults_compose_and_every_task_option_loads():
+    cfg = _compose()
+    assert cfg.seed == 0
+    for name in TASKS:
+        assert _compose(f"task={name}").task.name == name
+
+
+def test_typo_in_key_names_the_key():
+    with pytest.raises(ConfigCompositionException) as err:
+        _compose("sed=3")
+    assert "sed" in str(err.value.__cause__ or err.value)
+
+
+def test_typo_in_task_key_names_the_task_schema():
+    with pytest.raises(ConfigCompositionException) as err:
+        _compose("task=scene_capture", "task.objectz=3")
+    assert "objectz" in str(err.value.__cause__ or err.value)
+
+
+def test_wrong_type_names_the_key():
+    with pytest.raises(ConfigCompositionException) as err:
+        _compose("seed=abc")
+    assert "seed" in str(err.value.__cause__ or err.value)
+
+
+def test_bad_enum_value_lists_allowed_values():
+    with pytest.raises(ConfigCompositionException) as err:
+        _compose("pooling=median")
+    message = str(err.value.__cause__ or err.value)
+    assert "median" in message and "avg" in message
+
+
+def test_bad_group_option_lists_available_options():
+    result = subprocess.run(
+        [sys.executable, "-m", "mvlab.run.app", "task=nope", "--cfg", "job"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert result.returncode != 0
+    assert "task/nope" in result.stderr
+    for name in TASKS:
+        assert name in result.stderr
+
+
+def test_views_options_are_typed():
+    cfg = _compose("views=sphere")
+    assert OmegaConf.to_container(cfg.views)["azimuths"] == 7
+    assert _compose("views=orbit").views.azimuths == 20
