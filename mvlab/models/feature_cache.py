@@ -1,0 +1,219 @@
+"""On-disk feature cache, so repeated experiments and sweeps do not re-run the encoders.
+
+Layout under ``root``: one directory per encoder-settings digest (``settings.json`` inside says
+which settings), holding
+
+* ``<item digest>.npy``: one object's features, keyed by a hash of its view data;
+* ``pack-<name>.npz``: a consolidated ``keys`` (N,) str array + ``features`` (N, d) matrix for
+  a whole data set, the fast path for thousands of objects (one file read per experiment).
+
+Digests are 128-bit blake2b. Nothing is pickled (``allow_pickle=False``). Every write goes to a
+unique temporary file in the same directory followed by ``os.replace``, so concurrent sweep jobs
+never see a partial file; a pack rewrite merges what is on disk first, so concurrent writers lose
+at most each other's newest rows (recomputed on the next miss). An unreadable or malformed entry
+raises :class:`CorruptCacheWarning` and is recomputed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import uuid
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+_PACK_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
+
+
+class CorruptCacheWarning(UserWarning):
+    """A cache file could not be read or failed validation; its features are recomputed."""
+
+
+def settings_digest(key_parts: Mapping[str, Any]) -> str:
+    """Digest of JSON-serialisable encoder settings (key order does not matter)."""
+    return hashlib.blake2b(_canonical_json(key_parts).encode(), digest_size=16).hexdigest()
+
+
+def views_digest(views: bytes | Sequence[np.ndarray]) -> str:
+    """Digest of raw view bytes, or of arrays including their dtype and shape."""
+    h = hashlib.blake2b(digest_size=16)
+    if isinstance(views, bytes | bytearray | memoryview):
+        h.update(views)
+        return h.hexdigest()
+    for array in views:
+        array = np.ascontiguousarray(array)
+        h.update(f"{array.dtype.str}{array.shape}".encode())
+        h.update(memoryview(array).cast("B"))
+    return h.hexdigest()
+
+
+def _canonical_json(key_parts: Mapping[str, Any]) -> str:
+    try:
+        return json.dumps(key_parts, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"feature cache key parts must be plain JSON values: {err}") from err
+
+
+def _atomic_write(path: Path, write: Callable[[Any], None]) -> None:
+    """Write through ``write(file)`` into a unique temp file beside ``path``, then rename."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            write(f)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+class FeatureCache:
+    """Features on disk under ``root``, keyed by encoder settings and view content.
+
+    ``hits`` and ``misses`` count objects served from disk and computed.
+    """
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        self.hits = 0
+        self.misses = 0
+
+    def directory(self, key_parts: Mapping[str, Any]) -> Path:
+        """The settings directory for ``key_parts``, created with its ``settings.json``."""
+        directory = self.root / settings_digest(key_parts)
+        settings_file = directory / "settings.json"
+        if not settings_file.is_file():
+            directory.mkdir(parents=True, exist_ok=True)
+            text = json.dumps(key_parts, sort_keys=True, indent=1).encode()
+            _atomic_write(settings_file, lambda f: f.write(text))
+        return directory
+
+    def get_or_compute(
+        self,
+        key_parts: Mapping[str, Any],
+        views: bytes | Sequence[np.ndarray],
+        fn: Callable[[], np.ndarray],
+        expected_shape: tuple[int, ...] | None = None,
+    ) -> np.ndarray:
+        """Features of one object: read from disk, or ``fn()`` computed and stored.
+
+        ``views`` is the object's view data (bytes or arrays) whose hash keys the entry;
+        ``expected_shape`` (if given) also validates what is read back.
+        """
+        path = self.directory(key_parts) / f"{views_digest(views)}.npy"
+        if path.is_file():
+            cached = self._read_entry(path, expected_shape)
+            if cached is not None:
+                self.hits += 1
+                return cached
+        features = _checked(np.asarray(fn()), f"features computed for {path}")
+        self.misses += 1
+        _atomic_write(path, lambda f: np.save(f, features, allow_pickle=False))
+        return features
+
+    def get_or_compute_many(
+        self,
+        key_parts: Mapping[str, Any],
+        pack: str,
+        item_keys: Sequence[str],
+        fn: Callable[[list[int]], np.ndarray],
+    ) -> np.ndarray:
+        """(N, d) features for ``item_keys`` from the consolidated pack ``pack``.
+
+        ``item_keys`` are per-object identities (e.g. :func:`views_digest`, or a data set item id
+        when the data set itself is content-addressed). Missing rows are computed in one call
+        ``fn(positions)`` -> (M, d), with positions into ``item_keys``, and merged into the pack.
+        """
+        if not _PACK_NAME.match(pack):
+            raise ValueError(f"feature cache pack name {pack!r} must match {_PACK_NAME.pattern}")
+        item_keys = [str(k) for k in item_keys]
+        path = self.directory(key_parts) / f"pack-{pack}.npz"
+        keys, features = self._read_pack(path)
+        index = {k: i for i, k in enumerate(keys.tolist())}
+        rows = np.array([index.get(k, -1) for k in item_keys], dtype=np.int64)
+        missing = np.flatnonzero(rows < 0)
+        self.hits += len(item_keys) - missing.size
+        if missing.size == 0:
+            return features[rows]
+        computed = _checked(np.asarray(fn(missing.tolist())), f"features computed for {path}")
+        if computed.ndim != 2 or computed.shape[0] != missing.size:
+            raise ValueError(
+                f"feature function for pack {path} must return ({missing.size}, d), "
+                f"got {computed.shape}"
+            )
+        if missing.size < len(item_keys) and features.shape[1] != computed.shape[1]:
+            raise ValueError(
+                f"pack {path} holds {features.shape[1]}-d features, "
+                f"the feature function returned {computed.shape[1]}-d"
+            )
+        self.misses += missing.size
+        self._merge_pack(path, [item_keys[i] for i in missing], computed)
+        result = np.empty((len(item_keys), computed.shape[1]), dtype=computed.dtype)
+        if missing.size < len(item_keys):
+            present = rows >= 0
+            result[present] = features[rows[present]]
+        result[missing] = computed
+        return result
+
+    def _read_entry(self, path: Path, expected_shape: tuple[int, ...] | None) -> np.ndarray | None:
+        try:
+            features = _checked(np.load(path, allow_pickle=False), str(path))
+            if expected_shape is not None and features.shape != tuple(expected_shape):
+                raise ValueError(f"shape {features.shape}, expected {tuple(expected_shape)}")
+        except (OSError, ValueError, EOFError) as err:
+            warnings.warn(
+                f"feature cache entry {path} is corrupt ({err}); recomputing",
+                CorruptCacheWarning,
+                stacklevel=3,
+            )
+            return None
+        return features
+
+    def _read_pack(self, path: Path) -> tuple[np.ndarray, np.ndarray]:
+        empty = (np.empty(0, dtype=str), np.empty((0, 0)))
+        if not path.is_file():
+            return empty
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                keys, features = data["keys"], data["features"]
+            _checked(features, str(path))
+            if keys.ndim != 1 or keys.dtype.kind != "U":
+                raise ValueError(f"keys must be a 1-D str array, got {keys.dtype} {keys.shape}")
+            if features.ndim != 2 or features.shape[0] != keys.shape[0]:
+                raise ValueError(f"features {features.shape} do not match {keys.shape[0]} keys")
+        except (OSError, ValueError, EOFError, KeyError) as err:
+            warnings.warn(
+                f"feature cache pack {path} is corrupt ({err}); recomputing",
+                CorruptCacheWarning,
+                stacklevel=3,
+            )
+            return empty
+        return keys, features
+
+    def _merge_pack(self, path: Path, new_keys: list[str], new_features: np.ndarray) -> None:
+        """Append rows to the pack as it is on disk now (another job may have grown it)."""
+        keys, features = self._read_pack(path)
+        if features.shape[0] and features.shape[1] == new_features.shape[1]:
+            known = set(keys.tolist())
+            fresh = np.array([k not in known for k in new_keys], dtype=bool)
+            keys = np.concatenate([keys, np.array(new_keys)[fresh]])
+            features = np.concatenate([features, new_features[fresh].astype(features.dtype)])
+        else:
+            keys, features = np.array(new_keys), new_features
+        keys = keys.astype(str)
+        _atomic_write(path, lambda f: np.savez(f, keys=keys, features=features, allow_pickle=False))
+
+
+def _checked(features: np.ndarray, what: str) -> np.ndarray:
+    """Reject features that are not a finite numeric array."""
+    if not isinstance(features, np.ndarray) or features.dtype.kind not in "fiu":
+        raise ValueError(f"{what}: expected a numeric array, got {type(features).__name__}")
+    if features.size == 0:
+        raise ValueError(f"{what}: features are empty")
+    if not np.isfinite(features).all():
+        raise ValueError(f"{what}: features contain NaN or inf")
+    return features
