@@ -1,0 +1,244 @@
+"""Executing one 6-DoF grasp in pybullet: approach, close, lift, carry to the basket, release.
+
+A grasp counts as a success when the object ends inside the basket (paper, Sec. V-D): the
+simulated pick-and-place that labels synthesised grasps and scores predicted ones. The gripper is
+parked again after every attempt so attempts do not affect each other; the function draws no
+random numbers, so the same world state and inputs give the same result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+import pybullet as p
+
+from mvlab.sim.gripper import Gripper
+
+
+class GraspFailure(StrEnum):
+    """Why a grasp attempt failed (the values are the recorded reason strings)."""
+
+    COLLISION_ON_APPROACH = "collision_on_approach"
+    NOTHING_GRASPED = "nothing_grasped"
+    SLIPPED_DURING_TRANSPORT = "slipped_during_transport"
+    MISSED_BASKET = "missed_basket"
+
+
+@dataclass(frozen=True)
+class Basket:
+    """The basket's inner volume as a world-frame axis-aligned box (metres).
+
+    aabb_min: (x, y, z) of the inner floor's corner; aabb_max: (x, y, z) of the opposite rim corner.
+    """
+
+    aabb_min: tuple[float, float, float]
+    aabb_max: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        lo, hi = np.asarray(self.aabb_min, float), np.asarray(self.aabb_max, float)
+        if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite([lo, hi])):
+            raise ValueError(f"Basket: aabb_min/aabb_max must be 3 finite metres, got {self}")
+        if np.any(hi <= lo):
+            raise ValueError(f"Basket: aabb_max must exceed aabb_min on every axis, got {self}")
+
+    def contains(self, position: np.ndarray) -> bool:
+        """Whether a world position (metres) lies inside the basket's inner volume."""
+        pos = np.asarray(position, float)
+        return bool(np.all(pos >= self.aabb_min) and np.all(pos <= self.aabb_max))
+
+    @property
+    def drop_xy(self) -> np.ndarray:
+        """World (x, y) in metres above which objects are released: the basket's centre."""
+        return (np.asarray(self.aabb_min[:2]) + np.asarray(self.aabb_max[:2])) / 2
+
+    @property
+    def rim_z(self) -> float:
+        """World Z of the basket's rim in metres."""
+        return float(self.aabb_max[2])
+
+
+@dataclass(frozen=True)
+class GraspSettings:
+    """Motion and force parameters of a grasp attempt (metres, seconds, newtons)."""
+
+    width_margin_m: float = 0.02
+    pregrasp_distance_m: float = 0.10
+    approach_speed_m_s: float = 0.25
+    grip_force_n: float = 40.0
+    close_time_s: float = 0.4
+    lift_height_m: float = 0.15
+    transport_speed_m_s: float = 0.6
+    drop_clearance_m: float = 0.04
+    settle_time_s: float = 1.0
+    settle_speed_m_s: float = 0.02
+    hold_check_interval_steps: int = 8
+
+    def __post_init__(self) -> None:
+        positive = ("pregrasp_distance_m", "approach_speed_m_s", "grip_force_n", "close_time_s",
+                    "transport_speed_m_s", "settle_time_s", "settle_speed_m_s")
+        non_negative = ("width_margin_m", "lift_height_m", "drop_clearance_m")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"GraspSettings.{name} must be > 0, got {getattr(self, name)}")
+        for name in non_negative:
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"GraspSettings.{name} must be >= 0, got {getattr(self, name)}")
+        if self.hold_check_interval_steps < 1:
+            raise ValueError("GraspSettings.hold_check_interval_steps must be >= 1, "
+                             f"got {self.hold_check_interval_steps}")
+
+
+@dataclass(frozen=True)
+class GraspResult:
+    """Outcome of one attempt.
+
+    success: the object ended inside the basket. reason: a GraspFailure value, None on success.
+    object_position: the object's final world position (metres). sim_time_s: simulated seconds
+    the attempt used. open_width_m: the opening the gripper approached with (after margin and
+    clamping to the stroke).
+    """
+
+    success: bool
+    reason: str | None
+    object_position: tuple[float, float, float]
+    sim_time_s: float
+    open_width_m: float
+
+
+class _Clock:
+    """Steps one pybullet client and counts the simulated time."""
+
+    def __init__(self, client: int) -> None:
+        self.client = client
+        self.dt = float(p.getPhysicsEngineParameters(physicsClientId=client)["fixedTimeStep"])
+        self.steps = 0
+
+    def step(self) -> None:
+        p.stepSimulation(physicsClientId=self.client)
+        self.steps += 1
+
+    def n_steps(self, duration_s: float) -> int:
+        return max(1, int(np.ceil(duration_s / self.dt)))
+
+
+def _min_jerk_path(start: np.ndarray, end: np.ndarray, speed_m_s: float,
+                   clock: _Clock) -> np.ndarray:
+    """Positions (K, 3), one per step, from start to end with a minimum-jerk time profile."""
+    distance = float(np.linalg.norm(end - start))
+    # A minimum-jerk profile peaks at 1.875x its mean speed; size the duration on the mean.
+    k = clock.n_steps(distance / speed_m_s)
+    s = np.arange(1, k + 1) / k
+    blend = 10 * s**3 - 15 * s**4 + 6 * s**5
+    return start + blend[:, None] * (end - start)
+
+
+def _validate_pose(position: np.ndarray, orientation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    pos = np.asarray(position, dtype=float)
+    orn = np.asarray(orientation, dtype=float)
+    if pos.shape != (3,) or not np.all(np.isfinite(pos)):
+        raise ValueError(f"grasp position must be 3 finite metres, got {position}")
+    norm = np.linalg.norm(orn) if orn.shape == (4,) else 0.0
+    if not np.isfinite(norm) or norm < 1e-9:
+        raise ValueError(f"grasp orientation must be a nonzero quaternion [x, y, z, w], "
+                         f"got {orientation}")
+    return pos, orn / norm
+
+
+def _object_position(client: int, object_id: int) -> np.ndarray:
+    return np.array(p.getBasePositionAndOrientation(object_id, physicsClientId=client)[0])
+
+
+def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientation: np.ndarray,
+                  width_m: float, object_id: int, basket: Basket,
+                  settings: GraspSettings | None = None) -> GraspResult:
+    """Attempt a grasp at a grasp-frame pose (metres, quaternion [x, y, z, w]) and opening.
+
+    Opens to width_m + margin (clamped to the stroke), starts pregrasp_distance_m back along the
+    approach axis, approaches along +Z aborting on contact with anything but the target, closes
+    with the force limit, lifts, carries the object above the basket and releases it.
+    """
+    settings = settings or GraspSettings()
+    pos, orn = _validate_pose(position, orientation)
+    if not np.isfinite(width_m) or width_m < 0:
+        raise ValueError(f"grasp width_m must be finite and >= 0 metres, got {width_m}")
+    open_width = gripper.geometry.clamp_width(width_m + settings.width_margin_m)
+    clock = _Clock(client)
+    try:
+        reason = _run_attempt(clock, gripper, pos, orn, open_width, object_id, basket, settings)
+    finally:
+        gripper.park()
+    final = _object_position(client, object_id)
+    return GraspResult(success=reason is None, reason=None if reason is None else str(reason),
+                       object_position=tuple(float(v) for v in final),
+                       sim_time_s=clock.steps * clock.dt, open_width_m=open_width)
+
+
+def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarray,
+                 open_width: float, object_id: int, basket: Basket,
+                 settings: GraspSettings) -> GraspFailure | None:
+    client = clock.client
+    approach = np.array(p.getMatrixFromQuaternion(orn.tolist())).reshape(3, 3)[:, 2]
+    pregrasp = pos - settings.pregrasp_distance_m * approach
+
+    gripper.teleport(pregrasp, orn, open_width)
+    p.performCollisionDetection(physicsClientId=client)
+    if gripper.bodies_in_contact() - {object_id}:
+        return GraspFailure.COLLISION_ON_APPROACH
+    for target in _min_jerk_path(pregrasp, pos, settings.approach_speed_m_s, clock):
+        gripper.move_to(target, orn)
+        clock.step()
+        if gripper.bodies_in_contact() - {object_id}:
+            return GraspFailure.COLLISION_ON_APPROACH
+
+    gripper.command_width(0.0, settings.grip_force_n)
+    for i in range(clock.n_steps(settings.close_time_s)):
+        clock.step()
+        if i > 4 and gripper.finger_speed() < 1e-3:
+            break
+    if not all(gripper.fingers_touching(object_id)):
+        return GraspFailure.NOTHING_GRASPED
+
+    lift_top = pos + np.array([0.0, 0.0, settings.lift_height_m])
+    if not _carry(clock, gripper, pos, lift_top, orn, object_id, settings):
+        return GraspFailure.SLIPPED_DURING_TRANSPORT
+    hang = lift_top[2] - min(gripper.lowest_point_z(),
+                             p.getAABB(object_id, -1, physicsClientId=client)[0][2])
+    carry_z = max(lift_top[2], basket.rim_z + settings.drop_clearance_m + hang)
+    above_lift = np.array([lift_top[0], lift_top[1], carry_z])
+    above_basket = np.array([*basket.drop_xy, carry_z])
+    if not (_carry(clock, gripper, lift_top, above_lift, orn, object_id, settings)
+            and _carry(clock, gripper, above_lift, above_basket, orn, object_id, settings)):
+        return GraspFailure.SLIPPED_DURING_TRANSPORT
+
+    gripper.command_width(gripper.geometry.stroke_m, settings.grip_force_n)
+    for i in range(clock.n_steps(settings.settle_time_s)):
+        clock.step()
+        if i % settings.hold_check_interval_steps == 0 and _settled(gripper, object_id, settings):
+            break
+    return None if basket.contains(_object_position(client, object_id)) else (
+        GraspFailure.MISSED_BASKET)
+
+
+def _carry(clock: _Clock, gripper: Gripper, start: np.ndarray, end: np.ndarray, orn: np.ndarray,
+           object_id: int, settings: GraspSettings) -> bool:
+    """Move the closed gripper from start to end; False as soon as the object is dropped."""
+    if np.allclose(start, end):
+        return True
+    for i, target in enumerate(_min_jerk_path(start, end, settings.transport_speed_m_s, clock)):
+        gripper.move_to(target, orn)
+        clock.step()
+        if i % settings.hold_check_interval_steps == 0 and not gripper.touching(object_id):
+            return False
+    return gripper.touching(object_id)
+
+
+def _settled(gripper: Gripper, object_id: int, settings: GraspSettings) -> bool:
+    """Whether the released object rests on something other than the gripper."""
+    client = gripper.client
+    if gripper.touching(object_id):
+        return False
+    supports = {c[2] for c in p.getContactPoints(bodyA=object_id, physicsClientId=client)}
+    linear, _ = p.getBaseVelocity(object_id, physicsClientId=client)
+    return bool(supports) and float(np.linalg.norm(linear)) < settings.settle_speed_m_s
