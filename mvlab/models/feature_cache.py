@@ -22,6 +22,7 @@ import os
 import re
 import uuid
 import warnings
+import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -185,7 +186,7 @@ class FeatureCache:
                 raise ValueError(f"keys must be a 1-D str array, got {keys.dtype} {keys.shape}")
             if features.ndim != 2 or features.shape[0] != keys.shape[0]:
                 raise ValueError(f"features {features.shape} do not match {keys.shape[0]} keys")
-        except (OSError, ValueError, EOFError, KeyError) as err:
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as err:
             warnings.warn(
                 f"feature cache pack {path} is corrupt ({err}); recomputing",
                 CorruptCacheWarning,
