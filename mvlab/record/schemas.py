@@ -1,0 +1,208 @@
+"""The mvlab recording format: every topic, schema and metadata name in one place.
+
+A recording is one MCAP file (zstd-compressed chunks, indexed summary). Perception data uses
+Foxglove's protobuf well-known schemas, so Foxglove Studio and rerun open a recording as it is;
+events are JSON messages (message encoding ``json``) with a JSON Schema (schema encoding
+``jsonschema``) named ``mvlab.<Type>``. Times are ``log_time`` in nanoseconds chosen by the
+caller (logical or simulated time, so recordings are deterministic); ``publish_time`` defaults
+to ``log_time``.
+
+Topic contract
+--------------
+
+=====================  ==========================  ==============================================
+topic                  schema                      content
+=====================  ==========================  ==============================================
+/camera/rgb            foxglove.RawImage           colour image, encoding ``rgb8`` (HxWx3 uint8)
+/camera/depth          foxglove.RawImage           depth image, encoding ``32FC1``, metres
+/camera/calibration    foxglove.CameraCalibration  pinhole intrinsics K (pixels), no distortion
+/tf                    foxglove.FrameTransform     parent -> child rigid transform (metres)
+/objects/cloud         foxglove.PointCloud         object cloud: float32 x, y, z (metres) and
+                                                   uint8 red, green, blue; 15-byte stride
+/objects/info          mvlab.ObjectInfo            identity of the cloud logged at the same
+                                                   log_time and sequence number
+/interaction           mvlab.Interaction           teach / ask / correct event of the
+                                                   open-ended learning protocol
+/grasp/attempt         mvlab.GraspAttempt          one grasp attempt and its outcome
+/scene                 mvlab.SceneSpec             scene specification (enough to rebuild it)
+/episode               mvlab.Episode               episode start / end / summary
+=====================  ==========================  ==============================================
+
+Each object cloud on ``/objects/cloud`` is paired with one ``/objects/info`` message carrying the
+same ``log_time`` and MCAP ``sequence``; readers join the two (``mvlab.record.iter_objects``).
+
+Every recording starts with a metadata record ``mvlab.session`` (keys in ``SESSION_KEYS``) and
+holds the fully resolved run configuration as the attachment ``config.yaml``.
+"""
+
+from dataclasses import dataclass
+from typing import Any
+
+from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+
+SESSION_METADATA = "mvlab.session"
+SESSION_KEYS = (
+    "mvlab_version",
+    "git_commit",
+    "task",
+    "seed",
+    "start_time",
+    "python_version",
+    "torch_version",
+)
+CONFIG_ATTACHMENT = "config.yaml"
+CONFIG_MEDIA_TYPE = "application/yaml"
+
+PROTOBUF = "protobuf"
+JSON = "json"
+JSONSCHEMA = "jsonschema"
+
+RGB_TOPIC = "/camera/rgb"
+DEPTH_TOPIC = "/camera/depth"
+CALIBRATION_TOPIC = "/camera/calibration"
+TF_TOPIC = "/tf"
+OBJECT_CLOUD_TOPIC = "/objects/cloud"
+OBJECT_INFO_TOPIC = "/objects/info"
+INTERACTION_TOPIC = "/interaction"
+GRASP_ATTEMPT_TOPIC = "/grasp/attempt"
+SCENE_TOPIC = "/scene"
+EPISODE_TOPIC = "/episode"
+
+RGB_ENCODING = "rgb8"
+DEPTH_ENCODING = "32FC1"
+
+FOXGLOVE_TYPES: dict[str, Any] = {
+    cls.DESCRIPTOR.full_name: cls
+    for cls in (RawImage, CameraCalibration, FrameTransform, PointCloud)
+}
+"""Foxglove protobuf schema name -> generated message class."""
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One row of the topic contract."""
+
+    name: str
+    schema: str
+    encoding: str
+    description: str
+
+
+TOPICS: dict[str, Topic] = {
+    t.name: t
+    for t in (
+        Topic(RGB_TOPIC, "foxglove.RawImage", PROTOBUF, "colour image, rgb8"),
+        Topic(DEPTH_TOPIC, "foxglove.RawImage", PROTOBUF, "depth image, 32FC1 metres"),
+        Topic(CALIBRATION_TOPIC, "foxglove.CameraCalibration", PROTOBUF, "pinhole intrinsics"),
+        Topic(TF_TOPIC, "foxglove.FrameTransform", PROTOBUF, "parent -> child transform"),
+        Topic(OBJECT_CLOUD_TOPIC, "foxglove.PointCloud", PROTOBUF, "object cloud xyz + rgb"),
+        Topic(OBJECT_INFO_TOPIC, "mvlab.ObjectInfo", JSON, "identity of an object cloud"),
+        Topic(INTERACTION_TOPIC, "mvlab.Interaction", JSON, "teach / ask / correct event"),
+        Topic(GRASP_ATTEMPT_TOPIC, "mvlab.GraspAttempt", JSON, "grasp attempt and outcome"),
+        Topic(SCENE_TOPIC, "mvlab.SceneSpec", JSON, "scene specification"),
+        Topic(EPISODE_TOPIC, "mvlab.Episode", JSON, "episode boundary or summary"),
+    )
+}
+
+_NULLABLE_STRING = {"type": ["string", "null"]}
+_EPISODE_ID = {"type": ["integer", "string"]}
+_VEC3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+_QUAT_XYZW = {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4}
+
+
+def _object(properties: dict, *, extra: bool, optional: tuple[str, ...] = ()) -> dict:
+    required = [name for name in properties if name not in optional]
+    return {
+        "type": "object",
+        "properties": properties,
+        "required": required,
+        "additionalProperties": extra,
+    }
+
+
+EVENT_SCHEMAS: dict[str, dict] = {
+    "mvlab.Interaction": _object(
+        {
+            "experiment": {"type": "integer"},
+            "iteration": {"type": "integer"},
+            "action": {"type": "string", "enum": ["teach", "ask", "correct"]},
+            "category": {"type": "string"},
+            "predicted": _NULLABLE_STRING,
+            "correct": {"type": ["boolean", "null"]},
+            "view_id": {"type": "string"},
+            "known_categories": {"type": "integer"},
+            "stored_instances": {"type": "integer"},
+            "window_accuracy": {"type": ["number", "null"]},
+        },
+        extra=False,
+    ),
+    "mvlab.GraspAttempt": _object(
+        {
+            "episode": _EPISODE_ID,
+            "attempt": {"type": "integer"},
+            "object_id": {"type": "string"},
+            "category": _NULLABLE_STRING,
+            "method": {"type": "string"},
+            "view": _object(
+                {"setup": {"type": "string"}, "index": {"type": "integer"}}, extra=True
+            ),
+            "pose": _object({"position": _VEC3, "orientation": _QUAT_XYZW}, extra=False),
+            "width_m": {"type": "number"},
+            "quality": {"type": "number"},
+            "outcome": {"type": "string", "enum": ["success", "failure"]},
+            "reason": _NULLABLE_STRING,
+        },
+        extra=True,
+    ),
+    "mvlab.SceneSpec": _object(
+        {
+            "seed": {"type": "integer"},
+            "objects": {
+                "type": "array",
+                "items": _object(
+                    {
+                        "instance_id": {"type": "string"},
+                        "category": {"type": "string"},
+                        "urdf": {"type": "string"},
+                        "scale": {"type": "number"},
+                        "position": _VEC3,
+                        "orientation": _QUAT_XYZW,
+                    },
+                    extra=True,
+                ),
+            },
+        },
+        extra=True,
+    ),
+    "mvlab.Episode": _object(
+        {
+            "episode": _EPISODE_ID,
+            "event": {"type": "string", "enum": ["start", "end", "summary"]},
+        },
+        extra=True,
+    ),
+    "mvlab.ObjectInfo": _object(
+        {
+            "object_id": {"type": "string"},
+            "category": _NULLABLE_STRING,
+            "instance": _NULLABLE_STRING,
+            "view_id": _NULLABLE_STRING,
+            "scene": {"type": ["integer", "string", "null"]},
+            "episode": {"type": ["integer", "string", "null"]},
+        },
+        extra=True,
+        optional=("scene", "episode"),
+    ),
+}
+"""Event schema name -> JSON Schema (the subset `mvlab.record.validation` checks)."""
+
+EVENT_TOPICS: dict[str, str] = {t.schema: t.name for t in TOPICS.values() if t.encoding == JSON}
+"""Event schema name -> its default topic."""
+
+
+def event_schema_name(type_name: str) -> str:
+    """Full schema name for an event type given as ``Interaction`` or ``mvlab.Interaction``."""
+    return type_name if type_name.startswith("mvlab.") else f"mvlab.{type_name}"
