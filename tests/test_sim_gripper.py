@@ -9,7 +9,13 @@ import pybullet as p
 import pytest
 from scipy.spatial.transform import Rotation
 
-from mvlab.sim.grasp_execution import Basket, GraspFailure, GraspSettings, execute_grasp
+from mvlab.sim.grasp_execution import (
+    Basket,
+    GraspFailure,
+    GraspSettings,
+    execute_grasp,
+    object_aabb,
+)
 from mvlab.sim.gripper import Gripper, GripperGeometry
 
 TOP_DOWN = np.array(p.getQuaternionFromEuler([np.pi, 0.0, 0.0]))
@@ -69,7 +75,7 @@ def test_top_down_grasp_on_small_box_ends_in_basket(world):
     print(result, wall)
     assert result.success, result
     assert result.reason is None
-    assert basket.contains(np.array(result.object_position))
+    assert basket.contains(*object_aabb(client, obj))
     assert wall < 0.5
 
 
@@ -106,7 +112,7 @@ def test_side_grasp_on_tall_box_ends_in_basket(world):
     result = execute_grasp(client, Gripper(client), np.array([0.0, 0.0, 0.09]), orientation,
                            0.04, obj, basket)
     assert result.success, result
-    assert basket.contains(np.array(result.object_position))
+    assert basket.contains(*object_aabb(client, obj))
 
 
 def test_width_beyond_stroke_is_clamped(world):
@@ -225,3 +231,14 @@ def test_bad_inputs_raise_clear_errors(world):
         GraspSettings(grip_force_n=0.0)
     with pytest.raises(ValueError, match="finger_depth_m"):
         GripperGeometry(finger_depth_m=0.01)
+
+
+def test_basket_contains_uses_footprint_and_lowest_point():
+    basket = Basket(aabb_min=(0.0, 0.0, 0.01), aabb_max=(0.2, 0.2, 0.1))
+    standing_tall = (np.array([0.08, 0.08, 0.01]), np.array([0.12, 0.12, 0.26]))
+    beside = (np.array([0.25, 0.08, 0.0]), np.array([0.3, 0.12, 0.05]))
+    above_rim = (np.array([0.08, 0.08, 0.12]), np.array([0.12, 0.12, 0.16]))
+    assert basket.contains(*standing_tall)
+    assert not basket.contains(*beside)
+    assert not basket.contains(*above_rim)
+    np.testing.assert_allclose(basket.drop_xy, [0.1, 0.1])

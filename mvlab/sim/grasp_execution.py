@@ -43,10 +43,20 @@ class Basket:
         if np.any(hi <= lo):
             raise ValueError(f"Basket: aabb_max must exceed aabb_min on every axis, got {self}")
 
-    def contains(self, position: np.ndarray) -> bool:
-        """Whether a world position (metres) lies inside the basket's inner volume."""
-        pos = np.asarray(position, float)
-        return bool(np.all(pos >= self.aabb_min) and np.all(pos <= self.aabb_max))
+    def contains(self, object_min: np.ndarray, object_max: np.ndarray) -> bool:
+        """Whether an object, given by its world AABB (metres), lies in the basket.
+
+        The AABB centre must lie above the inner footprint and above the floor, and the AABB's
+        bottom below the rim: tall objects standing in the basket count, objects beside it or
+        resting on top of it do not. The AABB is used instead of the base position because a
+        model's inertial origin (pybullet's "position") may lie outside the object, and its
+        centre rather than its bottom because mesh AABBs include collision margins (centimetres).
+        """
+        lo, hi = np.asarray(object_min, float), np.asarray(object_max, float)
+        centre = (lo + hi) / 2
+        in_footprint = np.all(centre[:2] >= self.aabb_min[:2]) and np.all(
+            centre[:2] <= self.aabb_max[:2])
+        return bool(in_footprint and centre[2] >= self.aabb_min[2] and lo[2] <= self.aabb_max[2])
 
     @property
     def drop_xy(self) -> np.ndarray:
@@ -95,9 +105,9 @@ class GraspResult:
     """Outcome of one attempt.
 
     success: the object ended inside the basket. reason: a GraspFailure value, None on success.
-    object_position: the object's final world position (metres). sim_time_s: simulated seconds
-    the attempt used. open_width_m: the opening the gripper approached with (after margin and
-    clamping to the stroke).
+    object_position: the centre of the object's final world AABB (metres). sim_time_s: simulated
+    seconds the attempt used. open_width_m: the opening the gripper approached with (after the
+    margin and clamping to the stroke).
     """
 
     success: bool
@@ -146,8 +156,12 @@ def _validate_pose(position: np.ndarray, orientation: np.ndarray) -> tuple[np.nd
     return pos, orn / norm
 
 
-def _object_position(client: int, object_id: int) -> np.ndarray:
-    return np.array(p.getBasePositionAndOrientation(object_id, physicsClientId=client)[0])
+def object_aabb(client: int, object_id: int) -> tuple[np.ndarray, np.ndarray]:
+    """World AABB (min, max corners, metres) over all links of a body."""
+    n_links = p.getNumJoints(object_id, physicsClientId=client)
+    boxes = np.array([p.getAABB(object_id, link, physicsClientId=client)
+                      for link in range(-1, n_links)])
+    return boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)
 
 
 def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientation: np.ndarray,
@@ -169,7 +183,7 @@ def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientati
         reason = _run_attempt(clock, gripper, pos, orn, open_width, object_id, basket, settings)
     finally:
         gripper.park()
-    final = _object_position(client, object_id)
+    final = np.mean(object_aabb(client, object_id), axis=0)
     return GraspResult(success=reason is None, reason=None if reason is None else str(reason),
                        object_position=tuple(float(v) for v in final),
                        sim_time_s=clock.steps * clock.dt, open_width_m=open_width)
@@ -203,8 +217,7 @@ def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarr
     lift_top = pos + np.array([0.0, 0.0, settings.lift_height_m])
     if not _carry(clock, gripper, pos, lift_top, orn, object_id, settings):
         return GraspFailure.SLIPPED_DURING_TRANSPORT
-    hang = lift_top[2] - min(gripper.lowest_point_z(),
-                             p.getAABB(object_id, -1, physicsClientId=client)[0][2])
+    hang = lift_top[2] - min(gripper.lowest_point_z(), object_aabb(client, object_id)[0][2])
     carry_z = max(lift_top[2], basket.rim_z + settings.drop_clearance_m + hang)
     above_lift = np.array([lift_top[0], lift_top[1], carry_z])
     above_basket = np.array([*basket.drop_xy, carry_z])
@@ -217,8 +230,8 @@ def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarr
         clock.step()
         if i % settings.hold_check_interval_steps == 0 and _settled(gripper, object_id, settings):
             break
-    return None if basket.contains(_object_position(client, object_id)) else (
-        GraspFailure.MISSED_BASKET)
+    in_basket = basket.contains(*object_aabb(client, object_id))
+    return None if in_basket else GraspFailure.MISSED_BASKET
 
 
 def _carry(clock: _Clock, gripper: Gripper, start: np.ndarray, end: np.ndarray, orn: np.ndarray,

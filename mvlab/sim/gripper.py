@@ -87,7 +87,8 @@ class Gripper:
 
     Every pybullet call passes the client id. Joint i (0: finger at -X, 1: finger at +X) has
     position q_i in metres, the distance of that pad's inner face from the grasp frame's YZ plane,
-    so the opening is q_0 + q_1.
+    so the opening is q_0 + q_1. park_position (metres) is where the gripper waits between
+    attempts, out of the workspace; max_force_n bounds the pose constraint and the gear coupling.
     """
 
     def __init__(self, client: int, geometry: GripperGeometry | None = None,
