@@ -10,7 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from mvlab.sim.grasp_execution import (
-    Basket,
+    BasketRegion,
     GraspFailure,
     GraspSettings,
     execute_grasp,
@@ -33,7 +33,7 @@ def _box(client: int, half: tuple[float, float, float], position: tuple[float, f
     return body
 
 
-def _world() -> tuple[int, Basket]:
+def _world() -> tuple[int, BasketRegion]:
     """A DIRECT client: ground table with top at z=0 and an open basket made of boxes."""
     client = p.connect(p.DIRECT)
     p.setGravity(0, 0, -9.81, physicsClientId=client)
@@ -47,7 +47,8 @@ def _world() -> tuple[int, Basket]:
         _box(client, (WALL / 2, hy + WALL, h), (cx + sx * (hx + WALL / 2), cy, h), 0.0)
     for sy in (-1, 1):
         _box(client, (hx, WALL / 2, h), (cx, cy + sy * (hy + WALL / 2), h), 0.0)
-    basket = Basket(aabb_min=(cx - hx, cy - hy, WALL), aabb_max=(cx + hx, cy + hy, BASKET_HEIGHT))
+    basket = BasketRegion(aabb_min=(cx - hx, cy - hy, WALL),
+                          aabb_max=(cx + hx, cy + hy, BASKET_HEIGHT))
     return client, basket
 
 
@@ -128,7 +129,7 @@ def test_width_beyond_stroke_is_clamped(world):
     assert gripper.geometry.clamp_width(-0.01) == 0.0
 
 
-def _attempt(client: int, basket: Basket, obj: int):
+def _attempt(client: int, basket: BasketRegion, obj: int):
     orientation = np.array(p.getQuaternionFromEuler([np.pi, 0.0, np.pi / 2 + 0.3]))
     return execute_grasp(client, Gripper(client), np.array([0.01, 0.005, 0.03]), orientation,
                          0.045, obj, basket)
@@ -178,7 +179,7 @@ def test_release_outside_basket_region_misses(world):
     obj = _box(client, (0.025, 0.025, 0.025), (0.0, 0.0, 0.025), 0.1)
     _settle(client)
     # A basket region floating in the air above empty table: the object falls through it.
-    floating = Basket(aabb_min=(-0.5, -0.1, 0.3), aabb_max=(-0.3, 0.1, 0.4))
+    floating = BasketRegion(aabb_min=(-0.5, -0.1, 0.3), aabb_max=(-0.3, 0.1, 0.4))
     result = execute_grasp(client, Gripper(client), np.array([0.0, 0.0, 0.025]), TOP_DOWN, 0.05,
                            obj, floating)
     assert result.reason == "missed_basket"
@@ -226,7 +227,7 @@ def test_bad_inputs_raise_clear_errors(world):
     with pytest.raises(ValueError, match="position"):
         execute_grasp(client, gripper, np.array([0.0, np.nan, 0.0]), TOP_DOWN, 0.05, 0, basket)
     with pytest.raises(ValueError, match="aabb_max"):
-        Basket(aabb_min=(0.0, 0.0, 0.0), aabb_max=(0.1, -0.1, 0.1))
+        BasketRegion(aabb_min=(0.0, 0.0, 0.0), aabb_max=(0.1, -0.1, 0.1))
     with pytest.raises(ValueError, match="grip_force_n"):
         GraspSettings(grip_force_n=0.0)
     with pytest.raises(ValueError, match="finger_depth_m"):
@@ -234,7 +235,7 @@ def test_bad_inputs_raise_clear_errors(world):
 
 
 def test_basket_contains_uses_footprint_and_lowest_point():
-    basket = Basket(aabb_min=(0.0, 0.0, 0.01), aabb_max=(0.2, 0.2, 0.1))
+    basket = BasketRegion(aabb_min=(0.0, 0.0, 0.01), aabb_max=(0.2, 0.2, 0.1))
     standing_tall = (np.array([0.08, 0.08, 0.01]), np.array([0.12, 0.12, 0.26]))
     beside = (np.array([0.25, 0.08, 0.0]), np.array([0.3, 0.12, 0.05]))
     above_rim = (np.array([0.08, 0.08, 0.12]), np.array([0.12, 0.12, 0.16]))
@@ -242,3 +243,4 @@ def test_basket_contains_uses_footprint_and_lowest_point():
     assert not basket.contains(*beside)
     assert not basket.contains(*above_rim)
     np.testing.assert_allclose(basket.drop_xy, [0.1, 0.1])
+    assert BasketRegion.from_aabb(np.array([[0.0, 0.0, 0.01], [0.2, 0.2, 0.1]])) == basket

@@ -27,7 +27,7 @@ class GraspFailure(StrEnum):
 
 
 @dataclass(frozen=True)
-class Basket:
+class BasketRegion:
     """The basket's inner volume as a world-frame axis-aligned box (metres).
 
     aabb_min: (x, y, z) of the inner floor's corner; aabb_max: (x, y, z) of the opposite rim corner.
@@ -39,9 +39,9 @@ class Basket:
     def __post_init__(self) -> None:
         lo, hi = np.asarray(self.aabb_min, float), np.asarray(self.aabb_max, float)
         if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite([lo, hi])):
-            raise ValueError(f"Basket: aabb_min/aabb_max must be 3 finite metres, got {self}")
+            raise ValueError(f"BasketRegion: aabb_min/aabb_max must be 3 finite metres: {self}")
         if np.any(hi <= lo):
-            raise ValueError(f"Basket: aabb_max must exceed aabb_min on every axis, got {self}")
+            raise ValueError(f"BasketRegion: aabb_max must exceed aabb_min on every axis: {self}")
 
     def contains(self, object_min: np.ndarray, object_max: np.ndarray) -> bool:
         """Whether an object, given by its world AABB (metres), lies in the basket.
@@ -57,6 +57,14 @@ class Basket:
         in_footprint = np.all(centre[:2] >= self.aabb_min[:2]) and np.all(
             centre[:2] <= self.aabb_max[:2])
         return bool(in_footprint and centre[2] >= self.aabb_min[2] and lo[2] <= self.aabb_max[2])
+
+    @classmethod
+    def from_aabb(cls, aabb: np.ndarray) -> BasketRegion:
+        """Region from a (2, 3) array of [min corner, max corner] in metres."""
+        box = np.asarray(aabb, dtype=float)
+        if box.shape != (2, 3):
+            raise ValueError(f"BasketRegion.from_aabb: expected a (2, 3) AABB, got {box.shape}")
+        return cls(tuple(box[0].tolist()), tuple(box[1].tolist()))
 
     @property
     def drop_xy(self) -> np.ndarray:
@@ -165,7 +173,7 @@ def object_aabb(client: int, object_id: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientation: np.ndarray,
-                  width_m: float, object_id: int, basket: Basket,
+                  width_m: float, object_id: int, basket: BasketRegion,
                   settings: GraspSettings | None = None) -> GraspResult:
     """Attempt a grasp at a grasp-frame pose (metres, quaternion [x, y, z, w]) and opening.
 
@@ -190,7 +198,7 @@ def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientati
 
 
 def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarray,
-                 open_width: float, object_id: int, basket: Basket,
+                 open_width: float, object_id: int, basket: BasketRegion,
                  settings: GraspSettings) -> GraspFailure | None:
     client = clock.client
     approach = np.array(p.getMatrixFromQuaternion(orn.tolist())).reshape(3, 3)[:, 2]
