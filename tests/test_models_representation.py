@@ -72,9 +72,8 @@ def test_representation_is_probability_vector(modality, pooling, rng):
     if modality == "rgbd":
         np.testing.assert_allclose(x[:depth_dim].sum(), 0.5)
     np.testing.assert_array_equal(x, encoder(depth, rgb))
-    assert set(encoder.last_timings_s) == {"depth", "rgb", "fuse"} & (
-        {modality, "fuse"} | ({"depth", "rgb"} if modality == "rgbd" else set())
-    )
+    stages = {"depth", "rgb"} if modality == "rgbd" else {modality}
+    assert set(encoder.last_timings_s) == stages | {"fuse"}
 
 
 def test_append_keeps_view_order(rng):

@@ -7,11 +7,12 @@ which settings), holding
 * ``pack-<name>.npz``: a consolidated ``keys`` (N,) str array + ``features`` (N, d) matrix for
   a whole data set, the fast path for thousands of objects (one file read per experiment).
 
-Digests are 128-bit blake2b. Nothing is pickled (``allow_pickle=False``). Every write goes to a
-unique temporary file in the same directory followed by ``os.replace``, so concurrent sweep jobs
-never see a partial file; a pack rewrite merges what is on disk first, so concurrent writers lose
-at most each other's newest rows (recomputed on the next miss). An unreadable or malformed entry
-raises :class:`CorruptCacheWarning` and is recomputed.
+Digests are SHA-256 truncated to 128 bits (hardware-accelerated: about twice blake2b's speed
+here). Nothing is pickled (``allow_pickle=False``). Every write goes to a unique temporary file
+in the same directory followed by ``os.replace``, so concurrent sweep jobs never see a partial
+file; a pack rewrite merges what is on disk first, so concurrent writers lose at most each
+other's newest rows (recomputed on the next miss). An unreadable or malformed entry emits a
+:class:`CorruptCacheWarning` and is recomputed.
 """
 
 from __future__ import annotations
@@ -38,20 +39,20 @@ class CorruptCacheWarning(UserWarning):
 
 def settings_digest(key_parts: Mapping[str, Any]) -> str:
     """Digest of JSON-serialisable encoder settings (key order does not matter)."""
-    return hashlib.blake2b(_canonical_json(key_parts).encode(), digest_size=16).hexdigest()
+    return hashlib.sha256(_canonical_json(key_parts).encode()).hexdigest()[:32]
 
 
 def views_digest(views: bytes | Sequence[np.ndarray]) -> str:
     """Digest of raw view bytes, or of arrays including their dtype and shape."""
-    h = hashlib.blake2b(digest_size=16)
+    h = hashlib.sha256()
     if isinstance(views, bytes | bytearray | memoryview):
         h.update(views)
-        return h.hexdigest()
+        return h.hexdigest()[:32]
     for array in views:
         array = np.ascontiguousarray(array)
         h.update(f"{array.dtype.str}{array.shape}".encode())
         h.update(memoryview(array).cast("B"))
-    return h.hexdigest()
+    return h.hexdigest()[:32]
 
 
 def _canonical_json(key_parts: Mapping[str, Any]) -> str:

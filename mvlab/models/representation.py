@@ -59,7 +59,8 @@ def _check_features(features: np.ndarray, n_views: int, what: str) -> np.ndarray
 
 class DepthNetEncoder:
     """Adapter from a torch network with ``encode(x: (N, 1, H, W)) -> (N, d)`` (the grasp
-    autoencoder's bottleneck) to a depth view encoder on (V, H, W) float32 arrays (metres)."""
+    autoencoder's bottleneck) to a depth view encoder on (V, H, W) float32 depth views, passed
+    to the network unchanged (so in whatever units and scaling it was trained on)."""
 
     def __init__(
         self,

@@ -50,12 +50,12 @@ def check_rgb_views(views: np.ndarray) -> np.ndarray:
 
 
 def file_digest(path: str | Path) -> str:
-    """blake2b (128-bit) hex digest of a file's bytes: the identity of a weights file."""
-    h = hashlib.blake2b(digest_size=16)
+    """SHA-256 hex digest (first 128 bits) of a file's bytes: the identity of a weights file."""
+    h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 22), b""):
             h.update(chunk)
-    return h.hexdigest()
+    return h.hexdigest()[:32]
 
 
 @contextmanager
