@@ -1,0 +1,116 @@
+"""``mvlab-rec``: inspect, export, recover and convert mvlab recordings."""
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from mvlab.record.reader import RecordingInfo, read_info
+from mvlab.record.recover import recover
+from mvlab.record.table import export_topic
+
+_NS_PER_S = 1e9
+
+
+def format_info(info: RecordingInfo) -> str:
+    """Human-readable summary of a recording, in the spirit of ``mcap info``."""
+    lines = [
+        f"file:        {info.path} ({info.size_bytes / 1e6:.3f} MB)",
+        f"library:     {info.library}",
+        f"profile:     {info.profile or '-'}",
+        f"messages:    {info.message_count}",
+    ]
+    if info.start_time is not None and info.end_time is not None:
+        duration = (info.end_time - info.start_time) / _NS_PER_S
+        lines.append(
+            f"time range:  {info.start_time} .. {info.end_time} ns "
+            f"({info.start_time / _NS_PER_S:.3f} .. {info.end_time / _NS_PER_S:.3f} s, "
+            f"{duration:.3f} s)"
+        )
+    compression = ", ".join(info.compression) or "-"
+    lines.append(f"chunks:      {info.chunk_count} ({compression})")
+    lines.append("channels:")
+    width = max((len(c.topic) for c in info.channels), default=0)
+    for c in info.channels:
+        lines.append(
+            f"  {c.topic:<{width}}  {c.message_count:>8} msgs  {c.schema} "
+            f"[{c.schema_encoding or '-'}/{c.message_encoding}]"
+        )
+    lines.append("metadata:")
+    for name, values in info.metadata.items():
+        lines.append(f"  {name}:")
+        lines.extend(f"    {key}: {value}" for key, value in values.items())
+    lines.append("attachments:")
+    lines.extend(f"  {a.name} ({a.media_type}, {a.size} bytes)" for a in info.attachments)
+    return "\n".join(lines)
+
+
+def _info(args: argparse.Namespace) -> str:
+    return format_info(read_info(args.file))
+
+
+def _export(args: argparse.Namespace) -> str:
+    rows = export_topic(args.file, args.topic, args.output, overwrite=args.force)
+    return f"wrote {rows} rows of {args.topic} to {args.output}"
+
+
+def _recover(args: argparse.Namespace) -> str:
+    report = recover(args.input, args.output, overwrite=args.force)
+    ending = f"input was cut ({report.stopped_by})" if report.stopped_by else "input was complete"
+    return (
+        f"recovered {report.messages} messages on {report.channels} channels, "
+        f"{report.metadata} metadata and {report.attachments} attachments "
+        f"into {report.output}; {ending}"
+    )
+
+
+def _rerun(args: argparse.Namespace) -> str:
+    from mvlab.inspect.rerun import write_rrd
+
+    out = write_rrd(args.file, args.output, overwrite=args.force)
+    return f"wrote {out}"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Argument parser with the info / export / recover / rerun subcommands."""
+    parser = argparse.ArgumentParser(prog="mvlab-rec", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    info = commands.add_parser("info", help="topics, schemas, counts, time range, metadata")
+    info.add_argument("file", type=Path)
+    info.set_defaults(run=_info)
+
+    export = commands.add_parser("export", help="a JSON topic as a CSV or Parquet table")
+    export.add_argument("file", type=Path)
+    export.add_argument("--topic", required=True, help="JSON topic, e.g. /interaction")
+    export.add_argument("-o", "--output", type=Path, required=True, help="OUT.csv or OUT.parquet")
+    export.add_argument("--force", action="store_true", help="replace an existing output")
+    export.set_defaults(run=_export)
+
+    rec = commands.add_parser("recover", help="rewrite a truncated recording as a valid file")
+    rec.add_argument("input", type=Path)
+    rec.add_argument("output", type=Path)
+    rec.add_argument("--force", action="store_true", help="replace an existing output")
+    rec.set_defaults(run=_recover)
+
+    rerun = commands.add_parser("rerun", help="write a rerun .rrd with a blueprint")
+    rerun.add_argument("file", type=Path)
+    rerun.add_argument("-o", "--output", type=Path, required=True, help="OUT.rrd")
+    rerun.add_argument("--force", action="store_true", help="replace an existing output")
+    rerun.set_defaults(run=_rerun)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one subcommand; bad input prints one error line and returns 1."""
+    args = build_parser().parse_args(argv)
+    try:
+        print(args.run(args))
+    except (ValueError, OSError) as error:
+        print(f"mvlab-rec {args.command}: error: {error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

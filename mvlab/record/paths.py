@@ -1,0 +1,34 @@
+"""Output files of the recording tools: never the input, never half-written."""
+
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+
+def check_output(source: Path, output: Path, overwrite: bool) -> None:
+    """Refuse an output that is the source file, or that exists unless ``overwrite``."""
+    same = output.resolve() == source.resolve() or (
+        output.exists() and source.exists() and os.path.samefile(source, output)
+    )
+    if same:
+        raise ValueError(f"output {output} is the input {source}; choose another output path")
+    if output.exists() and not overwrite:
+        raise FileExistsError(f"output {output} exists; pass --force to replace it")
+
+
+@contextmanager
+def atomic_output(output: Path) -> Iterator[Path]:
+    """A temporary path beside ``output`` that replaces it only if the block succeeds."""
+    output.parent.mkdir(parents=True, exist_ok=True)
+    descriptor, name = tempfile.mkstemp(
+        prefix=f".{output.name}.", suffix=".part", dir=output.parent
+    )
+    os.close(descriptor)
+    partial = Path(name)
+    try:
+        yield partial
+        os.replace(partial, output)
+    finally:
+        partial.unlink(missing_ok=True)
