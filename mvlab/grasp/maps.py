@@ -1,0 +1,82 @@
+"""Pixel-wise grasp maps ``(Q, cos 2phi, sin 2phi, W)`` drawn from grasp rectangles (as GG-CNN).
+
+Each positive rectangle marks its centre third (along the closing direction, full jaw size
+across) with quality 1, the doubled-angle encoding of its angle (continuous under phi -> phi + pi)
+and its width divided by ``max_width_px``. Where rectangles overlap, later ones win.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from mvlab.grasp.representation import Grasp2D
+
+CENTRE_FRACTION = 1.0 / 3.0
+"""Fraction of a rectangle's length (along the closing direction) marked as graspable."""
+
+
+@dataclass(frozen=True)
+class GraspMaps:
+    """Grasp maps of one view, each (H, W): quality in [0, 1], cos 2phi, sin 2phi in [-1, 1],
+    width as a fraction of the network's maximum width."""
+
+    quality: np.ndarray
+    cos2: np.ndarray
+    sin2: np.ndarray
+    width: np.ndarray
+
+    def stack(self) -> np.ndarray:
+        """The maps as one float32 array (4, H, W) in the order Q, cos, sin, W."""
+        return np.stack([self.quality, self.cos2, self.sin2, self.width]).astype(np.float32)
+
+    @classmethod
+    def from_stack(cls, stacked: np.ndarray) -> GraspMaps:
+        """Maps from a (4, H, W) array in the order Q, cos, sin, W."""
+        stacked = np.asarray(stacked)
+        if stacked.ndim != 3 or stacked.shape[0] != 4:
+            raise ValueError(f"grasp maps must be stacked as (4, H, W), got {stacked.shape}")
+        return cls(*stacked)
+
+
+def draw_grasp_maps(
+    grasps: Sequence[Grasp2D],
+    shape: tuple[int, int],
+    max_width_px: float,
+    jaw_px: float | None = None,
+    centre_fraction: float = CENTRE_FRACTION,
+) -> GraspMaps:
+    """Training targets for an (H, W) view from its positive grasps (pixels, radians).
+
+    The pixel nearest each grasp centre is always marked, so small grasps leave a trace.
+    """
+    if max_width_px <= 0:
+        raise ValueError(f"max_width_px must be positive, got {max_width_px}")
+    if not 0 < centre_fraction <= 1:
+        raise ValueError(f"centre_fraction must be in (0, 1], got {centre_fraction}")
+    height, width = shape
+    quality = np.zeros(shape, np.float32)
+    cos2 = np.zeros(shape, np.float32)
+    sin2 = np.zeros(shape, np.float32)
+    width_map = np.zeros(shape, np.float32)
+    rows, cols = np.mgrid[0:height, 0:width].astype(np.float64)
+    for grasp in grasps:
+        params = (grasp.u, grasp.v, grasp.angle, grasp.width)
+        if not np.all(np.isfinite(params)):
+            continue
+        du, dv = cols - grasp.u, rows - grasp.v
+        along = du * np.cos(grasp.angle) + dv * np.sin(grasp.angle)
+        across = -du * np.sin(grasp.angle) + dv * np.cos(grasp.angle)
+        mask = (np.abs(along) <= grasp.width * centre_fraction / 2.0) & (
+            np.abs(across) <= grasp.jaw_size(jaw_px) / 2.0
+        )
+        centre_v, centre_u = int(round(grasp.v)), int(round(grasp.u))
+        if 0 <= centre_v < height and 0 <= centre_u < width:
+            mask[centre_v, centre_u] = True
+        quality[mask] = 1.0
+        cos2[mask] = np.cos(2.0 * grasp.angle)
+        sin2[mask] = np.sin(2.0 * grasp.angle)
+        width_map[mask] = min(grasp.width / max_width_px, 1.0)
+    return GraspMaps(quality, cos2, sin2, width_map)

@@ -1,0 +1,204 @@
+"""Training the grasp autoencoder on in-memory labelled views (paper V-B).
+
+Loss: Huber (delta 1) on the four grasp maps plus ``reconstruction_weight`` times Huber on the
+reconstructed depth; Adam, learning rate 1e-3, batch 16 by default. The 80/20 train/validation
+split, the shuffling, the augmentation and torch's initial state all follow from one seed.
+Validation reports the loss and the rectangle-metric success rate of each view's top-1 grasp.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+from tqdm import tqdm
+
+from mvlab.grasp.augment import AugmentSettings, random_augmentation
+from mvlab.grasp.decode import DecodeSettings, decode_grasps
+from mvlab.grasp.maps import GraspMaps, draw_grasp_maps
+from mvlab.grasp.metrics import success_rate
+from mvlab.grasp.representation import Grasp2D
+from mvlab.grasp.samples import GraspSample
+from mvlab.models.grasp_net import GraspNet, GraspNetOutput
+
+HUBER_DELTA = 1.0
+
+
+@dataclass(frozen=True)
+class TrainingSettings:
+    """Optimisation and evaluation settings; ``augment=None`` trains on the views as they are,
+    ``jaw_px`` is the rectangle jaw size used for targets and the metric (None = width / 2)."""
+
+    epochs: int = 50
+    batch_size: int = 16
+    learning_rate: float = 1e-3
+    reconstruction_weight: float = 1.0
+    val_fraction: float = 0.2
+    seed: int = 0
+    jaw_px: float | None = None
+    augment: AugmentSettings | None = field(default_factory=AugmentSettings)
+    decode: DecodeSettings = field(default_factory=DecodeSettings)
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if self.epochs < 1 or self.batch_size < 1:
+            raise ValueError("TrainingSettings: epochs and batch_size must be >= 1")
+        if self.learning_rate <= 0 or self.reconstruction_weight < 0:
+            raise ValueError("TrainingSettings: learning_rate > 0, reconstruction_weight >= 0")
+        if not 0 < self.val_fraction < 1:
+            raise ValueError(
+                f"TrainingSettings.val_fraction must be in (0, 1), got {self.val_fraction}"
+            )
+
+
+def split_indices(count: int, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Deterministic train/validation index split of ``count`` samples."""
+    n_val = int(round(count * val_fraction))
+    if n_val < 1 or n_val >= count:
+        raise ValueError(
+            f"{count} samples with val_fraction {val_fraction} leave an empty train or "
+            "validation set"
+        )
+    order = np.random.default_rng(seed).permutation(count)
+    return np.sort(order[n_val:]), np.sort(order[:n_val])
+
+
+def grasp_loss(
+    output: GraspNetOutput,
+    target_maps: torch.Tensor,
+    target_depth: torch.Tensor,
+    reconstruction_weight: float,
+) -> torch.Tensor:
+    """Huber loss summed over the four maps (N, 4, H, W) plus the weighted reconstruction term."""
+    maps = output.maps()
+    map_loss = sum(F.huber_loss(maps[:, i], target_maps[:, i], delta=HUBER_DELTA) for i in range(4))
+    if reconstruction_weight == 0:
+        return map_loss
+    recon = F.huber_loss(output.reconstruction, target_depth, delta=HUBER_DELTA)
+    return map_loss + reconstruction_weight * recon
+
+
+def _batch_tensors(
+    views: Sequence[np.ndarray],
+    grasp_sets: Sequence[Sequence[Grasp2D]],
+    max_width_px: float,
+    jaw_px: float | None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Depth (N, 1, H, W) and target maps (N, 4, H, W) tensors of a batch."""
+    depth = torch.from_numpy(np.stack(views).astype(np.float32)[:, None])
+    maps = np.stack(
+        [
+            draw_grasp_maps(grasps, view.shape, max_width_px, jaw_px).stack()
+            for view, grasps in zip(views, grasp_sets, strict=True)
+        ]
+    )
+    return depth, torch.from_numpy(maps)
+
+
+def predict_grasp_maps(
+    model: GraspNet, views: np.ndarray, batch_size: int = 64
+) -> tuple[list[GraspMaps], np.ndarray]:
+    """Grasp maps and reconstructions (N, H, W) of depth views (N, H, W) in eval mode."""
+    views = np.asarray(views, dtype=np.float32)
+    if views.ndim != 3:
+        raise ValueError(f"views must be (N, H, W), got shape {views.shape}")
+    was_training = model.training
+    model.eval()
+    maps: list[GraspMaps] = []
+    recons = []
+    with torch.inference_mode():
+        for start in range(0, len(views), batch_size):
+            out = model(torch.from_numpy(views[start : start + batch_size, None]))
+            maps += [GraspMaps.from_stack(m) for m in out.maps().numpy()]
+            recons.append(out.reconstruction[:, 0].numpy())
+    model.train(was_training)
+    return maps, np.concatenate(recons)
+
+
+def predict_grasps(
+    model: GraspNet, view: np.ndarray, settings: DecodeSettings | None = None
+) -> list[Grasp2D]:
+    """Ranked grasps (pixels) of one normalised depth view (H, W)."""
+    maps, _ = predict_grasp_maps(model, np.asarray(view)[None])
+    return decode_grasps(maps[0], model.config.max_width_px, settings)
+
+
+def _validate(
+    model: GraspNet, samples: Sequence[GraspSample], settings: TrainingSettings
+) -> tuple[float, float]:
+    """Validation loss and top-1 rectangle-metric success rate."""
+    max_width = model.config.max_width_px
+    truths = [s.grasps for s in samples]
+    depth, targets = _batch_tensors([s.depth for s in samples], truths, max_width, settings.jaw_px)
+    model.eval()
+    loss_sum = 0.0
+    maps: list[GraspMaps] = []
+    with torch.inference_mode():
+        for start in range(0, len(depth), settings.batch_size):
+            chunk = slice(start, start + settings.batch_size)
+            out = model(depth[chunk])
+            loss = grasp_loss(out, targets[chunk], depth[chunk], settings.reconstruction_weight)
+            loss_sum += loss.item() * len(out.quality)
+            maps += [GraspMaps.from_stack(m) for m in out.maps().numpy()]
+    top1 = [next(iter(decode_grasps(m, max_width, settings.decode)), None) for m in maps]
+    return loss_sum / len(depth), success_rate(top1, truths, settings.jaw_px)
+
+
+def train_grasp_net(
+    model: GraspNet, samples: Sequence[GraspSample], settings: TrainingSettings
+) -> dict[str, list[float] | int]:
+    """Train ``model`` in place; returns per-epoch ``train_loss``, ``val_loss``,
+    ``val_success_rate`` and the split sizes, as plain lists and numbers."""
+    if not samples:
+        raise ValueError("train_grasp_net needs at least one sample")
+    shapes = {s.depth.shape for s in samples}
+    if len(shapes) != 1:
+        raise ValueError(f"all training views must share one shape, got {sorted(shapes)}")
+    train_idx, val_idx = split_indices(len(samples), settings.val_fraction, settings.seed)
+    torch.manual_seed(settings.seed)
+    shuffle = torch.Generator().manual_seed(settings.seed)
+    rng = np.random.default_rng(settings.seed)
+    optimiser = torch.optim.Adam(model.parameters(), lr=settings.learning_rate)
+    val_samples = [samples[i] for i in val_idx]
+    train_losses: list[float] = []
+    val_losses: list[float] = []
+    val_rates: list[float] = []
+    epochs = tqdm(range(settings.epochs), desc="grasp-net", disable=not settings.progress)
+    for _ in epochs:
+        model.train()
+        order = train_idx[torch.randperm(len(train_idx), generator=shuffle).numpy()]
+        total = 0.0
+        for start in range(0, len(order), settings.batch_size):
+            batch = [samples[i] for i in order[start : start + settings.batch_size]]
+            if settings.augment is None:
+                pairs = [(s.depth, s.grasps) for s in batch]
+            else:
+                pairs = [
+                    random_augmentation(s.depth, s.grasps, rng, settings.augment) for s in batch
+                ]
+            depth, targets = _batch_tensors(
+                [p[0] for p in pairs],
+                [p[1] for p in pairs],
+                model.config.max_width_px,
+                settings.jaw_px,
+            )
+            loss = grasp_loss(model(depth), targets, depth, settings.reconstruction_weight)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total += loss.item() * len(batch)
+        val_loss, val_rate = _validate(model, val_samples, settings)
+        train_losses.append(total / len(order))
+        val_losses.append(val_loss)
+        val_rates.append(val_rate)
+        epochs.set_postfix(train=f"{train_losses[-1]:.4f}", val=f"{val_loss:.4f}", success=val_rate)
+    return {
+        "train_loss": train_losses,
+        "val_loss": val_losses,
+        "val_success_rate": val_rates,
+        "train_size": len(train_idx),
+        "val_size": len(val_idx),
+    }

@@ -1,0 +1,170 @@
+"""Grasp autoencoder (paper III-D): depth view -> reconstruction, grasp maps and a representation.
+
+Encoder: eight 3x3 convolutions, decoder: seven transposed convolutions; batch norm and ReLU
+after every layer except the seventh transposed convolution, "same" padding so the outputs have
+the input's size. The seventh transposed convolution has five output channels, one per head:
+reconstructed depth (sigmoid), Q (sigmoid), cos 2phi and sin 2phi (tanh), W (sigmoid). So the
+heads are channels of the last deconvolution and the decoder has exactly seven layers.
+The flattened output of the eighth convolution is the object's depth representation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any, NamedTuple
+
+import torch
+from torch import nn
+
+ENCODER_LAYERS = 8
+DECODER_LAYERS = 7
+OUTPUT_CHANNELS = 5
+
+
+@dataclass(frozen=True)
+class GraspNetConfig:
+    """Architecture hyper-parameters; ``max_width_px`` is the width (pixels) that W = 1 means.
+
+    Default: total stride 8 (a 64x64 view gives an 8x8x16 bottleneck, d = 1024). Stride-1 layers
+    sit at low resolution because small stride-1 convolutions are the slow ones on CPU.
+    """
+
+    encoder_channels: tuple[int, ...] = (16, 16, 32, 32, 32, 32, 16, 16)
+    encoder_strides: tuple[int, ...] = (1, 2, 2, 1, 2, 1, 1, 1)
+    decoder_channels: tuple[int, ...] = (16, 32, 32, 32, 16, 16)
+    decoder_strides: tuple[int, ...] = (1, 1, 1, 2, 1, 2, 2)
+    max_width_px: float = 40.0
+
+    def __post_init__(self) -> None:
+        checks = [
+            (len(self.encoder_channels) == ENCODER_LAYERS, "encoder_channels needs 8 entries"),
+            (len(self.encoder_strides) == ENCODER_LAYERS, "encoder_strides needs 8 entries"),
+            (len(self.decoder_channels) == DECODER_LAYERS - 1, "decoder_channels needs 6 entries"),
+            (len(self.decoder_strides) == DECODER_LAYERS, "decoder_strides needs 7 entries"),
+            (all(c > 0 for c in self.encoder_channels + self.decoder_channels), "channels > 0"),
+            (all(s in (1, 2) for s in self.encoder_strides + self.decoder_strides), "strides 1|2"),
+            (
+                math.prod(self.encoder_strides) == math.prod(self.decoder_strides),
+                "encoder and decoder total strides must match",
+            ),
+            (self.max_width_px > 0, "max_width_px must be positive"),
+        ]
+        problems = [message for ok, message in checks if not ok]
+        if problems:
+            raise ValueError(f"GraspNetConfig: {'; '.join(problems)}")
+
+    @property
+    def total_stride(self) -> int:
+        """Down-sampling factor of the encoder; input sides must be multiples of it."""
+        return math.prod(self.encoder_strides)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (lists, numbers) for checkpoints and configs."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> GraspNetConfig:
+        """Config from a plain dict; unknown keys are an error, missing keys take defaults."""
+        names = {f.name for f in fields(cls)}
+        unknown = set(values) - names
+        if unknown:
+            raise ValueError(f"GraspNetConfig: unknown settings {sorted(unknown)}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+
+
+class GraspNetOutput(NamedTuple):
+    """Network outputs, each (N, 1, H, W)."""
+
+    reconstruction: torch.Tensor
+    quality: torch.Tensor
+    cos2: torch.Tensor
+    sin2: torch.Tensor
+    width: torch.Tensor
+
+    def maps(self) -> torch.Tensor:
+        """Grasp maps stacked as (N, 4, H, W) in the order Q, cos, sin, W."""
+        return torch.cat([self.quality, self.cos2, self.sin2, self.width], dim=1)
+
+
+def _conv(c_in: int, c_out: int, stride: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(c_in, c_out, 3, stride=stride, padding=1, bias=False),
+        nn.BatchNorm2d(c_out),
+        nn.ReLU(inplace=True),
+    )
+
+
+def _deconv(c_in: int, c_out: int, stride: int) -> nn.ConvTranspose2d:
+    """Transposed convolution that keeps (stride 1) or doubles (stride 2) the size exactly."""
+    kernel = 4 if stride == 2 else 3
+    return nn.ConvTranspose2d(c_in, c_out, kernel, stride=stride, padding=1)
+
+
+class GraspNet(nn.Module):
+    """Grasp autoencoder over (N, 1, H, W) normalised depth views (0 = empty, nearer = larger)."""
+
+    def __init__(self, config: GraspNetConfig | None = None) -> None:
+        super().__init__()
+        self.config = config or GraspNetConfig()
+        cfg = self.config
+        encoder_in = (1, *cfg.encoder_channels[:-1])
+        self.encoder = nn.Sequential(
+            *(
+                _conv(c_in, c_out, s)
+                for c_in, c_out, s in zip(
+                    encoder_in, cfg.encoder_channels, cfg.encoder_strides, strict=True
+                )
+            )
+        )
+        decoder_in = (cfg.encoder_channels[-1], *cfg.decoder_channels)
+        decoder_out = (*cfg.decoder_channels, OUTPUT_CHANNELS)
+        layers: list[nn.Module] = []
+        for i, (c_in, c_out, s) in enumerate(
+            zip(decoder_in, decoder_out, cfg.decoder_strides, strict=True)
+        ):
+            layers.append(_deconv(c_in, c_out, s))
+            if i < DECODER_LAYERS - 1:
+                layers += [nn.BatchNorm2d(c_out), nn.ReLU(inplace=True)]
+        self.decoder = nn.Sequential(*layers)
+
+    def _check_input(self, x: torch.Tensor) -> None:
+        stride = self.config.total_stride
+        if x.ndim != 4 or x.shape[1] != 1:
+            raise ValueError(f"GraspNet expects (N, 1, H, W) depth views, got {tuple(x.shape)}")
+        if x.shape[2] % stride or x.shape[3] % stride:
+            raise ValueError(
+                f"GraspNet input sides must be multiples of {stride} pixels, got "
+                f"{x.shape[2]}x{x.shape[3]}"
+            )
+
+    def bottleneck(self, x: torch.Tensor) -> torch.Tensor:
+        """Output of the eighth convolution, (N, C, H / stride, W / stride)."""
+        self._check_input(x)
+        return self.encoder(x)
+
+    def encode(self, x: torch.Tensor) -> torch.Tensor:
+        """Depth representation of each view: the flattened bottleneck, (N, d)."""
+        return self.bottleneck(x).flatten(1)
+
+    def representation_size(self, height: int, width: int) -> int:
+        """d of ``encode`` for (height, width) pixel inputs."""
+        stride = self.config.total_stride
+        return self.config.encoder_channels[-1] * (height // stride) * (width // stride)
+
+    def forward(self, x: torch.Tensor) -> GraspNetOutput:
+        raw = self.decoder(self.bottleneck(x))
+        return GraspNetOutput(
+            reconstruction=torch.sigmoid(raw[:, 0:1]),
+            quality=torch.sigmoid(raw[:, 1:2]),
+            cos2=torch.tanh(raw[:, 2:3]),
+            sin2=torch.tanh(raw[:, 3:4]),
+            width=torch.sigmoid(raw[:, 4:5]),
+        )
+
+
+def build_grasp_net(config: GraspNetConfig | None = None, seed: int = 0) -> GraspNet:
+    """A freshly initialised network whose weights depend only on ``seed``."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return GraspNet(config)
