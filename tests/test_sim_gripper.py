@@ -244,3 +244,14 @@ def test_basket_contains_uses_footprint_and_lowest_point():
     assert not basket.contains(*above_rim)
     np.testing.assert_allclose(basket.drop_xy, [0.1, 0.1])
     assert BasketRegion.from_aabb(np.array([[0.0, 0.0, 0.01], [0.2, 0.2, 0.1]])) == basket
+
+
+def test_gripper_lost_to_simulation_reset_is_reported(world):
+    client, basket = world
+    gripper = Gripper(client)
+    assert gripper.exists()
+    p.resetSimulation(physicsClientId=client)
+    _box(client, (0.025, 0.025, 0.025), (0.0, 0.0, 0.025), 0.1)
+    assert not gripper.exists()
+    with pytest.raises(RuntimeError, match="create a new Gripper"):
+        execute_grasp(client, gripper, np.zeros(3), TOP_DOWN, 0.05, 0, basket)

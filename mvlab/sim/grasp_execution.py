@@ -1,9 +1,9 @@
 """Executing one 6-DoF grasp in pybullet: approach, close, lift, carry to the basket, release.
 
-A grasp counts as a success when the object ends inside the basket (paper, Sec. V-D): the
-simulated pick-and-place that labels synthesised grasps and scores predicted ones. The gripper is
-parked again after every attempt so attempts do not affect each other; the function draws no
-random numbers, so the same world state and inputs give the same result.
+A grasp counts as a success when the object ends inside the basket: the simulated pick-and-place
+that labels synthesised grasps (paper, Sec. V-A) and scores predicted ones (Sec. V-D). The
+gripper is parked again after every attempt so attempts do not affect each other; the function
+draws no random numbers, so the same world state and inputs give the same result.
 """
 
 from __future__ import annotations
@@ -185,6 +185,9 @@ def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientati
     pos, orn = _validate_pose(position, orientation)
     if not np.isfinite(width_m) or width_m < 0:
         raise ValueError(f"grasp width_m must be finite and >= 0 metres, got {width_m}")
+    if gripper.client != client or not gripper.exists():
+        raise RuntimeError(f"gripper body {gripper.body_id} is not in pybullet client {client} "
+                           "(was the simulation reset?); create a new Gripper")
     open_width = gripper.geometry.clamp_width(width_m + settings.width_margin_m)
     clock = _Clock(client)
     try:

@@ -155,6 +155,19 @@ class Gripper:
                              spinningFriction=0.002, frictionAnchor=True,
                              physicsClientId=self.client)
 
+    def exists(self) -> bool:
+        """Whether this gripper's body and pose constraint are still in the client.
+
+        pybullet.resetSimulation removes them (and may hand their ids to new bodies), so a
+        world reset needs a new Gripper.
+        """
+        try:
+            info = p.getConstraintInfo(self.constraint_id, physicsClientId=self.client)
+        except p.error:
+            return False
+        return info[0] == self.body_id and p.getNumJoints(
+            self.body_id, physicsClientId=self.client) == len(self.finger_links)
+
     def teleport(self, position: np.ndarray, orientation: np.ndarray, width_m: float) -> None:
         """Place the gripper at a pose (metres, quaternion) opened to width_m, at rest."""
         half = self.geometry.clamp_width(width_m) / 2
