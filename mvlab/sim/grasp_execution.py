@@ -16,6 +16,9 @@ import pybullet as p
 
 from mvlab.sim.gripper import Gripper
 
+# Steps the fingers get to start moving before a stall (speed below the threshold) ends closing.
+MIN_CLOSE_STEPS = 5
+
 
 class GraspFailure(StrEnum):
     """Why a grasp attempt failed (the values are the recorded reason strings)."""
@@ -79,13 +82,20 @@ class BasketRegion:
 
 @dataclass(frozen=True)
 class GraspSettings:
-    """Motion and force parameters of a grasp attempt (metres, seconds, newtons)."""
+    """Motion and force parameters of a grasp attempt (metres, seconds, newtons).
+
+    Closing ends after close_time_s or once the fingers move slower than close_stall_speed_m_s;
+    settling after release ends after settle_time_s or once the object, no longer touching the
+    gripper, rests on something slower than settle_speed_m_s (checked every
+    hold_check_interval_steps, which also paces the checks that the object is still held).
+    """
 
     width_margin_m: float = 0.02
     pregrasp_distance_m: float = 0.10
     approach_speed_m_s: float = 0.25
     grip_force_n: float = 40.0
     close_time_s: float = 0.4
+    close_stall_speed_m_s: float = 0.001
     lift_height_m: float = 0.15
     transport_speed_m_s: float = 0.6
     drop_clearance_m: float = 0.04
@@ -220,7 +230,7 @@ def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarr
     gripper.command_width(0.0, settings.grip_force_n)
     for i in range(clock.n_steps(settings.close_time_s)):
         clock.step()
-        if i > 4 and gripper.finger_speed() < 1e-3:
+        if i >= MIN_CLOSE_STEPS and gripper.finger_speed() < settings.close_stall_speed_m_s:
             break
     if not all(gripper.fingers_touching(object_id)):
         return GraspFailure.NOTHING_GRASPED
