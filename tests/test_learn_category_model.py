@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from mvlab.learn import CategoryModel, EmptyAgentError, NearestNeighbourAgent
+from mvlab.learn import Agent, CategoryModel, EmptyAgentError, NearestNeighbourAgent
 
 
 def worked_model() -> CategoryModel:
@@ -24,6 +24,7 @@ def worked_model() -> CategoryModel:
 
 def test_hand_worked_likelihoods_priors_and_scores():
     model = worked_model()
+    assert isinstance(model, Agent) and isinstance(NearestNeighbourAgent(), Agent)
     assert model.labels == ("A", "B")
     assert model.known_categories == 2 and model.stored_instances == 3
     np.testing.assert_array_equal(model.counts(), [2, 1])

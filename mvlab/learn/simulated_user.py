@@ -257,7 +257,7 @@ def run_experiment(
                 break
             view_id, x = view(category, view_order[category][cursor[category]])
             cursor[category] += 1
-            predicted = agent.predict(x)
+            predicted = str(agent.predict(x))
             hit = predicted == category
             asks += 1
             correct_asks += hit
