@@ -95,9 +95,9 @@ class CategoryModel:
 
     def scores(self, x: ArrayLike) -> np.ndarray:
         """log P(C_k) + sum_i x_i log P(x_i | C_k) for every category, in teaching order."""
-        v = self._check(x, "CategoryModel.predict")
         if not self._labels:
             raise EmptyAgentError("CategoryModel.predict: no category has been taught yet")
+        v = self._check(x, "CategoryModel.predict")
         return self.log_priors() + self._log_likelihood[: len(self._labels)] @ v
 
     def predict(self, x: ArrayLike) -> str:

@@ -76,9 +76,9 @@ class NearestNeighbourAgent:
 
     def distances(self, x: ArrayLike) -> np.ndarray:
         """Distance from ``x`` to every stored view, in storage order."""
-        v = self._check(x, "NearestNeighbourAgent.predict")
         if self._size == 0:
             raise EmptyAgentError("NearestNeighbourAgent.predict: no view has been taught yet")
+        v = self._check(x, "NearestNeighbourAgent.predict")
         views = self._views[: self._size]
         if self.distance == "chi2":
             return chi2_distances(views, v)
