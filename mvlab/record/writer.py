@@ -1,7 +1,7 @@
 """Recorder: writes one session (perception data and events) to a crash-safe MCAP file.
 
 Data reaches the file in zstd-compressed chunks. The recorder flushes the open chunk at every
-``boundary()`` (episode or experiment end) and, from a background thread, at least every
+``boundary()`` (episode or experiment end) and, from a background thread, at least once every
 ``flush_interval_s`` seconds of wall time, so a process killed with SIGKILL loses at most the
 messages of its last interval; `mvlab-rec recover` turns such a file into a valid one.
 """
@@ -344,7 +344,8 @@ class Recorder:
             raise OSError(f"{self.path}: periodic flush failed") from self._flush_error
 
     def _flush_periodically(self, interval_s: float) -> None:
-        while not self._stop.wait(interval_s):
+        """Flush twice per interval so scheduling delays cannot stretch it past interval_s."""
+        while not self._stop.wait(interval_s / 2):
             with self._lock:
                 if self._closed or not self._dirty:
                     continue
