@@ -228,10 +228,10 @@ class Camera:
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4)
         depth_buffer = np.asarray(depth_buffer, dtype=np.float32).reshape(intr.height, intr.width)
         seg = np.asarray(seg, dtype=np.int32).reshape(intr.height, intr.width)
-        background = depth_buffer >= 1.0
+        background = (depth_buffer >= 1.0) | (seg < 0)
         depth = np.where(background, 0.0, linear_depth(depth_buffer, self.near, self.far))
         if self.noise is not None:
             depth = self.noise.apply(depth, rng)
-        seg = np.where(background | (seg < 0), -1, seg & 0xFFFFFF).astype(np.int32)
+        seg = np.where(background, -1, seg & 0xFFFFFF).astype(np.int32)
         return RGBDFrame(rgba[..., :3].copy(), depth.astype(np.float32), seg, intr,
                          np.array(self.cam_to_world, dtype=float))

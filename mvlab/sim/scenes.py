@@ -85,19 +85,21 @@ class SceneSpec:
 class SceneConfig:
     """How scenes are laid out and settled (metres, seconds).
 
-    packed_region / pile_box: side lengths of the square region (packed) and the temporary box
-    (pile) centred on the workspace; clearance: free distance between isolated objects; gap:
+    packed_region / pile_box: side lengths of the square region (packed; widened until the
+    footprints cover at most packed_density of it, clipped to the workspace) and of the temporary
+    box (pile) centred on the workspace; clearance: free distance between isolated objects; gap:
     between packed objects; drop_pause: time simulated after each drop in piles and clutter;
     clutter_margin: distance from the workspace edges kept free when dropping clutter;
     fence_height: height of the temporary fence around the workspace while clutter settles.
     """
 
-    settle_max_time: float = 3.0
+    settle_max_time: float = 4.0
     linear_tol: float = 0.01
     angular_tol: float = 0.1
     clearance: float = 0.04
     gap: float = 0.005
-    packed_region: float = 0.30
+    packed_region: float = 0.25
+    packed_density: float = 0.35
     pile_box: float = 0.20
     pile_box_height: float = 0.20
     drop_pause: float = 0.15
@@ -185,12 +187,13 @@ def _put(world: World, body: int, local: np.ndarray, xy: np.ndarray, bottom_z: f
 
 
 def _region(world: World, side: float | None = None) -> np.ndarray:
-    """xy bounds (2, 2) of a square of `side` metres on the workspace centre (None: workspace)."""
+    """xy bounds (2, 2) of a square of `side` metres on the workspace centre, clipped to the
+    workspace (None: the whole workspace)."""
     ws = world.workspace[:, :2]
     if side is None:
         return ws
     c = ws.mean(axis=0)
-    return np.array([c - side / 2.0, c + side / 2.0])
+    return np.clip(np.array([c - side / 2.0, c + side / 2.0]), ws[0], ws[1])
 
 
 def _sample_xy(region: np.ndarray, half: np.ndarray, rng: np.random.Generator,
@@ -203,17 +206,24 @@ def _sample_xy(region: np.ndarray, half: np.ndarray, rng: np.random.Generator,
 
 
 def _upright_layout(world: World, objects: list[ObjectSpec], rng: np.random.Generator,
-                    region: np.ndarray, margin: float, max_tries: int, kind: str) -> None:
-    """Upright objects at random yaw and position inside region, at least `margin` metres apart.
+                    margin: float, max_tries: int, kind: str, region_side: float | None,
+                    density: float) -> None:
+    """Upright objects at random yaw and position, at least `margin` metres apart, in a square
+    of `region_side` on the workspace centre (None: the whole workspace), widened where the
+    objects' footprints would cover more than `density` of it.
 
     Candidates are checked against the placed objects' collision shapes (pybullet closest points).
     """
+    bodies = [world.load_object(spec, (0.0, 0.0, 0.0)) for spec in objects]
+    orns = [_yaw_quaternion(rng) for _ in bodies]
+    locals_ = [_local_aabb(world, b, q) for b, q in zip(bodies, orns, strict=True)]
+    if region_side is not None:
+        area = sum(float(np.prod(a[1, :2] - a[0, :2] + margin)) for a in locals_)
+        region_side = max(region_side, float(np.sqrt(area / density)))
+    region = _region(world, region_side)
     placed: list[int] = []
     bottom = world.table_top_z + 0.002
-    for spec in objects:
-        body = world.load_object(spec, (0.0, 0.0, 0.0))
-        orn = _yaw_quaternion(rng)
-        local = _local_aabb(world, body, orn)
+    for spec, body, orn, local in zip(objects, bodies, orns, locals_, strict=True):
         half = (local[1, :2] - local[0, :2]) / 2.0
         for _ in range(max_tries):
             _put(world, body, local, _sample_xy(region, half, rng, spec.instance_id), bottom, orn)
@@ -228,13 +238,13 @@ def _upright_layout(world: World, objects: list[ObjectSpec], rng: np.random.Gene
 
 def _isolated(world: World, objects: list[ObjectSpec], rng: np.random.Generator,
               cfg: SceneConfig) -> None:
-    _upright_layout(world, objects, rng, _region(world), cfg.clearance, cfg.max_tries, "isolated")
+    _upright_layout(world, objects, rng, cfg.clearance, cfg.max_tries, "isolated", None, 1.0)
 
 
 def _packed(world: World, objects: list[ObjectSpec], rng: np.random.Generator,
             cfg: SceneConfig) -> None:
-    _upright_layout(world, objects, rng, _region(world, cfg.packed_region), cfg.gap,
-                    cfg.max_tries, "packed")
+    _upright_layout(world, objects, rng, cfg.gap, cfg.max_tries, "packed", cfg.packed_region,
+                    cfg.packed_density)
 
 
 def _drop(world: World, objects: list[ObjectSpec], rng: np.random.Generator, region: np.ndarray,
