@@ -57,7 +57,7 @@ SCENE = {
             "urdf": "objects/mug.urdf",
             "scale": 1.0,
             "position": [0.0, 0.1, 0.02],
-            "orientation": [0.0, 0.0, 0.3826834, 0.9238795],
+            "orientation_xyzw": [0.0, 0.0, 0.3826834, 0.9238795],
         }
     ],
 }

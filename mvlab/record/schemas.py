@@ -165,11 +165,11 @@ EVENT_SCHEMAS: dict[str, dict] = {
                 "items": _object(
                     {
                         "instance_id": {"type": "string"},
-                        "category": {"type": "string"},
+                        "category": _NULLABLE_STRING,
                         "urdf": {"type": "string"},
                         "scale": {"type": "number"},
                         "position": _VEC3,
-                        "orientation": _QUAT_XYZW,
+                        "orientation_xyzw": _QUAT_XYZW,
                     },
                     extra=True,
                 ),
