@@ -75,7 +75,7 @@ class DatasetConfig:
     instances_per_category: int = 6
     views_per_instance: int = 36  # per instance, over all camera elevations
     elevations_deg: list[float] = field(default_factory=lambda: [30.0, 45.0, 60.0])
-    image_size: int = 160  # turntable camera resolution, pixels
+    image_size: int = 128  # turntable camera resolution, pixels
     seed: int = 0
     root: str | None = None  # directory of a real dataset
     frame_stride: int = 1  # real datasets: keep every n-th frame

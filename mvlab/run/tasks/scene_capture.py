@@ -17,7 +17,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     task = cfg.task
     objects = resolve_object_set(
         task.object_set, cache_dir=ctx.cache_dir, seed=ctx.seed,
-        categories=cfg.dataset.categories, instances_per_category=cfg.dataset.instances_per_category,
+        categories=cfg.dataset.categories,
+        instances_per_category=cfg.dataset.instances_per_category,
     )
     rng = ctx.rng(0)
     rec = ctx.recorder
@@ -27,7 +28,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         rec.log_calibration(intr.matrix, intr.width, intr.height, 0)
         for episode in range(task.episodes):
             t = episode * EPISODE_NS
-            scene = generate_scene(world, task.scene, sample_objects(objects, task.objects, rng), rng)
+            chosen = sample_objects(objects, task.objects, rng)
+            scene = generate_scene(world, task.scene, chosen, rng)
             rec.log_event("SceneSpec", {"episode": episode, **scene.to_dict()}, t)
             frame = world.render(rng)
             rec.log_transform("world", "camera", frame.cam_to_world, t)

@@ -1,0 +1,114 @@
+"""One small interface for every recognition dataset: a sized, re-iterable list of object views.
+
+A source yields ``ObjectView``s in a fixed order and names its content with ``key`` (a digest),
+so feature caches and results can be keyed by what was actually seen. Implementations: a
+recording's object clouds (the synthetic dataset, or any recorded session replayed), and the
+PCD layouts of the Washington RGB-D and Restaurant object datasets.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from mvlab.data.pcd import PcdDataset
+
+
+@dataclass(frozen=True)
+class ObjectView:
+    """One view of one object: points (N,3) float32 metres, colors (N,3) uint8, and its labels."""
+
+    points: np.ndarray
+    colors: np.ndarray
+    category: str
+    instance_id: str
+    view_id: str
+
+
+class ViewSource(Protocol):
+    key: str
+
+    def __len__(self) -> int: ...
+
+    def __iter__(self) -> Iterator[ObjectView]: ...
+
+    def labels(self) -> list[tuple[str, str, str]]:
+        """(category, instance_id, view_id) of every view, in iteration order, without loading."""
+        ...
+
+
+def file_digest(path: Path, chunk: int = 1 << 22) -> str:
+    """SHA-256 (first 32 hex digits) of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(chunk):
+            h.update(block)
+    return h.hexdigest()[:32]
+
+
+class RecordedViews:
+    """The labelled object clouds of an MCAP recording (``/objects/cloud`` + ``/objects/info``)."""
+
+    def __init__(self, path: str | Path, key: str | None = None) -> None:
+        from mvlab.record import Recording
+
+        self.path = Path(path)
+        self.key = key or file_digest(self.path)
+        with Recording(self.path) as rec:
+            self._labels = [self._label(info) for info in rec.messages("/objects/info")]
+        if not self._labels:
+            raise ValueError(f"{self.path}: recording holds no labelled object clouds "
+                             "(/objects/info); record a dataset with task=make_dataset")
+
+    def _label(self, message) -> tuple[str, str, str]:
+        info = message.value
+        if info.get("category") is None:
+            raise ValueError(f"{self.path}: object {info['object_id']!r} has no category label; "
+                             "recognition datasets need labelled objects")
+        instance = info.get("instance") or info["object_id"]
+        return info["category"], instance, info.get("view_id") or info["object_id"]
+
+    def __len__(self) -> int:
+        return len(self._labels)
+
+    def labels(self) -> list[tuple[str, str, str]]:
+        return list(self._labels)
+
+    def __iter__(self) -> Iterator[ObjectView]:
+        from mvlab.record import Recording
+
+        with Recording(self.path) as rec:
+            for obj, (category, instance, view_id) in zip(rec.objects(), self._labels,
+                                                           strict=True):
+                colors = obj.colors if obj.colors is not None else np.zeros_like(
+                    obj.points, dtype=np.uint8)
+                yield ObjectView(obj.points, colors, category, instance, view_id)
+
+
+class PcdViews:
+    """A PCD dataset (Washington RGB-D, Restaurant) as a view source; files load lazily."""
+
+    def __init__(self, dataset: PcdDataset) -> None:
+        self.dataset = dataset
+        h = hashlib.sha256(type(dataset).__name__.encode())
+        for s in dataset.samples:
+            stat = s.path.stat()
+            h.update(f"{s.path.relative_to(dataset.root)}:{stat.st_size}:{stat.st_mtime_ns}"
+                     .encode())
+        self.key = h.hexdigest()[:32]
+
+    def __len__(self) -> int:
+        return len(self.dataset.samples)
+
+    def labels(self) -> list[tuple[str, str, str]]:
+        return [(s.category, s.instance_id, s.view_id) for s in self.dataset.samples]
+
+    def __iter__(self) -> Iterator[ObjectView]:
+        for s in self.dataset.samples:
+            points, colors = s.load()
+            yield ObjectView(points, colors, s.category, s.instance_id, s.view_id)
