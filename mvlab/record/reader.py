@@ -2,8 +2,9 @@
 
 Images decode to HxWx3 uint8 (colour) or HxW float32 (depth, metres), clouds to `codec.Cloud`,
 calibration and transforms to `codec.Calibration` / `codec.Transform`, JSON events to dicts. Any
-MCAP writer's file with the same schemas reads the same way. A file that is empty, not MCAP,
-truncated, or holds a schema this reader cannot decode raises a `RecordingError` naming it.
+MCAP writer's file with the same schemas reads the same way; chunk CRCs are checked. A file that
+is empty, not MCAP, truncated, corrupt, or holds a schema this reader cannot decode raises a
+`RecordingError` naming it.
 """
 
 import io
@@ -175,7 +176,7 @@ class Recording:
         check_container(self.path)
         self._stream = open(self.path, "rb")
         try:
-            self._reader = SeekingReader(self._stream)
+            self._reader = SeekingReader(self._stream, validate_crcs=True)
             self._summary = self._reader.get_summary()
         except _READ_ERRORS as error:
             self._stream.close()
