@@ -1,0 +1,125 @@
+"""All virtual views of one object for a viewpoint setup: recognition and grasp batches.
+
+Recognition views are scale-invariant: plane side l_p = the largest side of the object's bounding
+box in its own frame, camera at l_p from the centroid, depth normalised over the object's extent
+along each viewing axis (far end padded by one bin, so every filled pixel is > 0). Grasp views are
+metric: plane side l_g (default 0.45 m) centred on the centroid, camera at l_g, depth normalised
+over the fixed range l_g centred on the centroid (points outside that cube are left out).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mvlab.views.cloud import finite_cloud
+from mvlab.views.entropy import best_view
+from mvlab.views.frame import ObjectFrame, frame_and_local_points
+from mvlab.views.projection import ViewBatch, ZBuffer, pixel_affine
+from mvlab.views.viewpoints import ViewpointSetup, camera_rotations
+
+CHUNK_POINTS = 1 << 15
+
+
+@dataclass(frozen=True)
+class ProjectionSettings:
+    """Image resolutions (pixels) of both view kinds, grasp plane side l_g (metres), sign margin."""
+
+    recognition_resolution: int = 64
+    grasp_resolution: int = 64
+    grasp_side_m: float = 0.45
+    sign_margin: float = 0.1
+
+    def __post_init__(self) -> None:
+        for field in ("recognition_resolution", "grasp_resolution"):
+            value = getattr(self, field)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+                raise ValueError(f"projection settings: {field} must be a positive integer")
+        if not np.isfinite(self.grasp_side_m) or self.grasp_side_m <= 0:
+            raise ValueError(
+                f"projection settings: grasp_side_m must be positive, got {self.grasp_side_m}"
+            )
+
+
+@dataclass(frozen=True)
+class ObjectViews:
+    """Everything the views stage yields for one object: its frame and both view batches."""
+
+    frame: ObjectFrame
+    setup: ViewpointSetup
+    recognition: ViewBatch
+    grasp: ViewBatch
+
+    def best_grasp_view(self) -> int:
+        """Index of the grasp view with the highest viewpoint entropy."""
+        return best_view(self.grasp.depth)
+
+
+def object_views(
+    points: np.ndarray,
+    colors: np.ndarray | None,
+    setup: ViewpointSetup,
+    settings: ProjectionSettings | None = None,
+) -> ObjectViews:
+    """Views of an (N, 3) world cloud (metres) with optional (N, 3) colours for a setup.
+
+    NaN/inf points are dropped; CloudError / DegenerateCloudError name unusable clouds.
+    """
+    settings = settings or ProjectionSettings()
+    pts, rgb = finite_cloud(points, colors)
+    frame, local_t = frame_and_local_points(pts, settings.sign_margin)
+    rotations = camera_rotations(setup)
+    n_views, n_points = rotations.shape[0], pts.shape[0]
+    points_h = np.empty((4, n_points), dtype=np.float32)
+    points_h[:3] = local_t
+    points_h[3] = 1.0
+    view_z = rotations[:, :, 2].astype(np.float32)
+
+    side_p, k_p = frame.largest_side_m, settings.recognition_resolution
+    side_g, k_g = settings.grasp_side_m, settings.grasp_resolution
+    recognition = ZBuffer(n_views, k_p, side_p, n_points)
+    grasp = ZBuffer(n_views, k_g, side_g, n_points)
+    near_p, far_p = np.empty(n_views), np.empty(n_views)
+    near_g, far_g = np.full(n_views, side_g / 2.0), np.full(n_views, 1.5 * side_g)
+    step = max(1, CHUNK_POINTS // n_points)
+    for first in range(0, n_views, step):
+        views = slice(first, min(first + step, n_views))
+        depth_along_view = view_z[views] @ points_h[:3]
+        near_p[views] = depth_along_view.min(axis=1) + side_p
+        far_p[views] = depth_along_view.max(axis=1) + side_p + side_p / k_p
+        recognition.insert(first, points_h, pixel_affine(
+            rotations[views], side_p, k_p, side_p, near_p[views], far_p[views]
+        ))
+        grasp.insert(first, points_h, pixel_affine(
+            rotations[views], side_g, k_g, side_g, near_g[views], far_g[views]
+        ))
+    return ObjectViews(
+        frame=frame,
+        setup=setup,
+        recognition=_batch(frame, rotations, recognition, rgb, near_p, far_p),
+        grasp=_batch(frame, rotations, grasp, rgb, near_g, far_g),
+    )
+
+
+def _batch(
+    frame: ObjectFrame,
+    rotations: np.ndarray,
+    zbuffer: ZBuffer,
+    colors: np.ndarray | None,
+    near_m: np.ndarray,
+    far_m: np.ndarray,
+) -> ViewBatch:
+    """Views of a filled z-buffer; the cameras sit side_m from the centroid (outside the cube)."""
+    cam_to_object = np.tile(np.eye(4), (rotations.shape[0], 1, 1))
+    cam_to_object[:, :3, :3] = rotations
+    cam_to_object[:, :3, 3] = -zbuffer.side_m * rotations[:, :, 2]
+    return ViewBatch(
+        depth=zbuffer.depth(),
+        rgb=None if colors is None else zbuffer.rgb(colors),
+        cam_to_object=cam_to_object,
+        cam_to_world=frame.object_to_world @ cam_to_object,
+        side_m=zbuffer.side_m,
+        near_m=near_m,
+        far_m=far_m,
+    )
