@@ -22,7 +22,7 @@ from mvlab.record import Recorder
 from mvlab.sim.objects import ObjectSpec
 from mvlab.sim.scenes import generate_scene, sample_objects
 from mvlab.sim.urdf_set import urdf_object_set
-from mvlab.sim.world import World
+from mvlab.sim.world import World, WorldConfig
 
 SCENE_COUNTS = {"isolated": 1, "packed": 5, "pile": 5, "clutter": 16}
 VIEW_PERIOD_NS = 33_333_333
@@ -56,10 +56,11 @@ def recorder_sink(recorder: Recorder) -> Callable[[ViewSample], None]:
     return log
 
 
-def measure_settling(objects: Sequence[ObjectSpec], seed: int, reps: int) -> dict[str, float]:
+def measure_settling(objects: Sequence[ObjectSpec], seed: int, reps: int,
+                     inertia_from_file: bool) -> dict[str, float]:
     """Median wall seconds of generating each scene kind with SCENE_COUNTS objects."""
     out = {}
-    with World() as world:
+    with World(WorldConfig(inertia_from_file=inertia_from_file)) as world:
         for kind, count in SCENE_COUNTS.items():
             times = []
             for rep in range(reps):
@@ -85,6 +86,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--record", action="store_true",
                         help="also write every view to a temporary MCAP via mvlab Recorder")
+    parser.add_argument("--inertia-from-file", action="store_true",
+                        help="use the URDFs' stated inertia (random_urdfs' is not physical)")
     parser.add_argument("--json", type=Path, help="write the figures to this JSON file")
     args = parser.parse_args()
 
@@ -105,7 +108,7 @@ def main() -> None:
                                              recorder_sink(recorder))
         print(f"turntable + recording: {recorded['views_per_s']:.1f} views/s")
         result["views_per_s_recorded"] = recorded["views_per_s"]
-    settle = measure_settling(objects, args.seed, args.scene_reps)
+    settle = measure_settling(objects, args.seed, args.scene_reps, args.inertia_from_file)
     for kind, seconds in settle.items():
         print(f"settle {kind:8s} ({SCENE_COUNTS[kind]:2d} objects): {seconds:.2f} s")
     result["settle_s"] = settle

@@ -17,14 +17,15 @@ from mvlab.sim.scenes import (
     sample_objects,
 )
 from mvlab.sim.urdf_set import urdf_object_set
-from mvlab.sim.world import World
+from mvlab.sim.world import World, WorldConfig
 
 FAST = SceneConfig(drop_pause=0.1)
 
 
 @pytest.fixture(scope="module")
 def world():
-    with World() as w:
+    # random_urdfs state an inertia of 1 kg m^2 for 0.1 kg objects: derive it from the shapes
+    with World(WorldConfig(inertia_from_file=False)) as w:
         yield w
 
 

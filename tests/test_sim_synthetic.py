@@ -25,11 +25,13 @@ def test_views_have_the_requested_count_ids_and_content(objects):
     for v in views:
         assert v.points.dtype == np.float32 and v.points.shape[1] == 3
         assert v.colors.dtype == np.uint8 and v.colors.shape == v.points.shape
-        assert len(v.points) > 300  # zoomed: the object fills the frame
+        assert len(v.points) > 300
         assert v.category == "000" and v.instance_id == "000"
         # the object stands on the turntable at the origin
         assert np.all(np.abs(v.points[:, :2].mean(axis=0)) < 0.03)
         assert v.points[:, 2].min() > -0.01
+        rows, cols = np.nonzero(v.frame.segmentation >= 0)
+        assert max(np.ptp(rows), np.ptp(cols)) > 0.5 * 160  # zoomed to fill the frame
         background = v.frame.segmentation < 0
         assert np.all(v.frame.depth[background] == 0)
     # the camera rises with the elevation

@@ -85,21 +85,12 @@ class Turntable:
         c = self.client
         body = p.loadURDF(spec.urdf, globalScaling=float(spec.scale), physicsClientId=c)
         try:
-            lo, hi = body_aabb(c, body)
-            base = -np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
-            radius = float(np.linalg.norm(hi - lo) / 2)
-            centre = np.array([0.0, 0.0, (hi[2] - lo[2]) / 2])
+            base, centre, radius = self._fit_on_turntable(body, spec)
             for elevation in elevations_deg:
-                camera = self._camera(centre, radius, float(elevation))
+                camera = self._camera(centre, radius, float(elevation), self.settings.noise)
                 for k in range(azimuths):
                     azimuth = 360.0 * k / azimuths
-                    a = np.deg2rad(azimuth)
-                    rot = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0],
-                                    [0, 0, 1]])
-                    p.resetBasePositionAndOrientation(
-                        body, (rot @ base).tolist(), [0.0, 0.0, np.sin(a / 2), np.cos(a / 2)],
-                        physicsClientId=c)
-                    frame = camera.render(c, rng if camera.noise is not None else None)
+                    frame = self._render_turned(body, base, azimuth, camera, rng)
                     mask = (frame.segmentation == body) & (frame.depth > 0)
                     yield ViewSample(
                         frame.points()[mask].astype(np.float32), frame.rgb[mask],
@@ -108,7 +99,48 @@ class Turntable:
         finally:
             p.removeBody(body, physicsClientId=c)
 
-    def _camera(self, centre: np.ndarray, radius: float, elevation_deg: float) -> Camera:
+    def _render_turned(self, body: int, base: np.ndarray, azimuth_deg: float, camera: Camera,
+                       rng: np.random.Generator | None) -> RGBDFrame:
+        """Turn the turntable (carrying the body's base offset `base`) and render it."""
+        a = np.deg2rad(azimuth_deg)
+        rot = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0, 0, 1]])
+        p.resetBasePositionAndOrientation(body, (rot @ base).tolist(),
+                                          [0.0, 0.0, np.sin(a / 2), np.cos(a / 2)],
+                                          physicsClientId=self.client)
+        return camera.render(self.client, rng if camera.noise is not None else None)
+
+    def _fit_on_turntable(self, body: int, spec: ObjectSpec
+                          ) -> tuple[np.ndarray, np.ndarray, float]:
+        """Base offset standing the body on the turntable centre, and the centre (metres) and
+        radius of a sphere holding it at every azimuth.
+
+        pybullet's AABB is conservative (it bounds a rotated local box), so it only frames two
+        noise-free probe renders: from straight above (true footprint: centre and reach from
+        the axis) and from the side (true bottom and top).
+        """
+        lo, hi = body_aabb(self.client, body)
+        base = -np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+        centre = np.array([0.0, 0.0, (hi[2] - lo[2]) / 2])
+        loose = float(np.linalg.norm(hi - lo) / 2) / self.settings.fill
+        top = self._probe(body, base, self._camera(centre, loose, 90.0, None), spec)
+        base[:2] -= (top[:, :2].min(axis=0) + top[:, :2].max(axis=0)) / 2
+        side = self._probe(body, base, self._camera(centre, loose, 0.0, None), spec)
+        base[2] -= side[:, 2].min()
+        height = float(side[:, 2].max() - side[:, 2].min())
+        top = self._probe(body, base, self._camera(centre, loose, 90.0, None), spec)
+        reach = float(np.linalg.norm(top[:, :2], axis=1).max())
+        return base, np.array([0.0, 0.0, height / 2]), float(np.hypot(reach, height / 2))
+
+    def _probe(self, body: int, base: np.ndarray, camera: Camera, spec: ObjectSpec
+               ) -> np.ndarray:
+        frame = self._render_turned(body, base, 0.0, camera, None)
+        mask = (frame.segmentation == body) & (frame.depth > 0)
+        if not np.any(mask):
+            raise ValueError(f"turntable: object {spec.instance_id!r} ({spec.urdf}) is invisible")
+        return frame.points()[mask]
+
+    def _camera(self, centre: np.ndarray, radius: float, elevation_deg: float,
+                noise: KinectNoise | None) -> Camera:
         s = self.settings
         distance = max(s.distance_m, 2.0 * radius)
         e = np.deg2rad(elevation_deg)
@@ -116,7 +148,7 @@ class Turntable:
         focal = s.fill * (s.image_size / 2.0) * np.sqrt(distance**2 - radius**2) / radius
         return Camera(CameraIntrinsics.centred(s.image_size, s.image_size, focal),
                       look_at(eye, centre), near=max(0.05, distance - 2.0 * radius),
-                      far=distance + 2.0 * radius, noise=s.noise,
+                      far=distance + 2.0 * radius, noise=noise,
                       renderer_flag=self._renderer_flag)
 
     def close(self) -> None:

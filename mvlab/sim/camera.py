@@ -7,6 +7,7 @@ axis in metres; invalid depth (out of range, background) is 0.0, as a Kinect rep
 
 from __future__ import annotations
 
+import importlib.util
 import warnings
 from dataclasses import dataclass, field
 
@@ -185,13 +186,10 @@ def enable_renderer(client: int, renderer: str) -> int:
     if renderer not in RENDERERS:
         raise ValueError(f"unknown renderer {renderer!r}; choose one of {RENDERERS}")
     if renderer == "egl":
-        import pkgutil
-
-        loader = pkgutil.get_loader("eglRenderer")
+        module = importlib.util.find_spec("eglRenderer")
         plugin = -1
-        if loader is not None:
-            plugin = p.loadPlugin(loader.get_filename(), "_eglRendererPlugin",
-                                  physicsClientId=client)
+        if module is not None and module.origin:
+            plugin = p.loadPlugin(module.origin, "_eglRendererPlugin", physicsClientId=client)
         if plugin >= 0:
             return p.ER_BULLET_HARDWARE_OPENGL
         warnings.warn("eglRenderer plugin unavailable; rendering with TinyRenderer", stacklevel=2)

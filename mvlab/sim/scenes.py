@@ -105,7 +105,7 @@ class SceneConfig:
     drop_pause: float = 0.15
     clutter_margin: float = 0.04
     fence_height: float = 0.10
-    max_tries: int = 200
+    max_tries: int = 500
 
 
 def generate_scene(world: World, kind: str, objects: Sequence[ObjectSpec],
@@ -212,27 +212,31 @@ def _upright_layout(world: World, objects: list[ObjectSpec], rng: np.random.Gene
     of `region_side` on the workspace centre (None: the whole workspace), widened where the
     objects' footprints would cover more than `density` of it.
 
-    Candidates are checked against the placed objects' collision shapes (pybullet closest points).
+    Objects are placed largest footprint first; each try draws a new yaw and position and is
+    checked against the placed objects' collision shapes (pybullet closest points).
     """
     bodies = [world.load_object(spec, (0.0, 0.0, 0.0)) for spec in objects]
-    orns = [_yaw_quaternion(rng) for _ in bodies]
-    locals_ = [_local_aabb(world, b, q) for b, q in zip(bodies, orns, strict=True)]
+    upright = [_local_aabb(world, b, np.array([0.0, 0.0, 0.0, 1.0])) for b in bodies]
+    footprints = [float(np.prod(a[1, :2] - a[0, :2] + margin)) for a in upright]
     if region_side is not None:
-        area = sum(float(np.prod(a[1, :2] - a[0, :2] + margin)) for a in locals_)
-        region_side = max(region_side, float(np.sqrt(area / density)))
+        region_side = max(region_side, float(np.sqrt(sum(footprints) / density)))
     region = _region(world, region_side)
     placed: list[int] = []
     bottom = world.table_top_z + 0.002
-    for spec, body, orn, local in zip(objects, bodies, orns, locals_, strict=True):
-        half = (local[1, :2] - local[0, :2]) / 2.0
+    for i in np.argsort(footprints, kind="stable")[::-1]:
+        spec, body = objects[i], bodies[i]
         for _ in range(max_tries):
+            orn = _yaw_quaternion(rng)
+            local = _local_aabb(world, body, orn)
+            half = (local[1, :2] - local[0, :2]) / 2.0
             _put(world, body, local, _sample_xy(region, half, rng, spec.instance_id), bottom, orn)
             if not any(p.getClosestPoints(body, other, margin, physicsClientId=world.client)
                        for other in placed):
                 break
         else:
             raise ValueError(f"{kind} scene: no free place for {spec.instance_id!r} after "
-                             f"{max_tries} tries in region {region.tolist()}; use fewer objects")
+                             f"{max_tries} tries in region {region.tolist()}; use fewer or smaller "
+                             "objects or a larger workspace")
         placed.append(body)
 
 

@@ -48,6 +48,8 @@ class WorldConfig:
     table_size_xy / table_center_xy: the table top footprint; workspace_xy: [[xmin, ymin],
     [xmax, ymax]] of the region objects are placed in; workspace_height: its height above the
     table top. camera_eye / camera_target: the Kinect's position and the point it looks at.
+    inertia_from_file: load object URDFs with the inertia they state (else pybullet derives it
+    from the collision shape).
     """
 
     gui: bool = False
@@ -57,14 +59,15 @@ class WorldConfig:
     table_thickness: float = 0.05
     table_size_xy: tuple[float, float] = (1.0, 1.4)
     table_center_xy: tuple[float, float] = (0.55, 0.0)
-    workspace_xy: tuple[tuple[float, float], tuple[float, float]] = ((0.30, -0.30), (0.80, 0.30))
+    workspace_xy: tuple[tuple[float, float], tuple[float, float]] = ((0.25, -0.35), (0.85, 0.35))
     workspace_height: float = 0.30
-    baskets: tuple[BasketConfig, ...] = (BasketConfig((0.55, -0.45)), BasketConfig((0.55, 0.45)))
-    camera_eye: tuple[float, float, float] = (1.35, 0.0, 1.35)
+    baskets: tuple[BasketConfig, ...] = (BasketConfig((0.55, -0.52)), BasketConfig((0.55, 0.52)))
+    camera_eye: tuple[float, float, float] = (1.45, 0.0, 1.45)
     camera_target: tuple[float, float, float] = (0.55, 0.0, 0.70)
     intrinsics: CameraIntrinsics = field(default_factory=CameraIntrinsics.kinect_v1)
     noise: KinectNoise | None = field(default_factory=KinectNoise)
     renderer: str = "tiny"
+    inertia_from_file: bool = True
 
 
 @dataclass(frozen=True)
@@ -99,6 +102,7 @@ class World:
         if self.client < 0:
             raise RuntimeError("pybullet could not connect (is another GUI already open?)")
         self._renderer_flag = enable_renderer(self.client, self.config.renderer)
+        self._urdf_flags = p.URDF_USE_INERTIA_FROM_FILE if self.config.inertia_from_file else 0
         self.camera = Camera(
             self.config.intrinsics,
             camera_look_at(np.array(self.config.camera_eye), np.array(self.config.camera_target)),
@@ -179,7 +183,8 @@ class World:
             raise FileNotFoundError(f"object {spec.instance_id!r}: URDF not found: {spec.urdf}")
         body = p.loadURDF(spec.urdf, basePosition=list(map(float, position)),
                           baseOrientation=list(map(float, orientation_xyzw)),
-                          globalScaling=float(spec.scale), physicsClientId=self.client)
+                          globalScaling=float(spec.scale), flags=self._urdf_flags,
+                          physicsClientId=self.client)
         self.objects[body] = spec
         return body
 
