@@ -116,9 +116,43 @@ class MakeDatasetTask:
     name: str = "make_dataset"
 
 
+class AgentName(Enum):
+    category_model = "category_model"
+    nearest_neighbour = "nearest_neighbour"
+
+
+class RepresentationName(Enum):
+    learned = "learned"  # views through the encoders of `modality`
+    good = "good"  # hand-crafted GOOD-like descriptor (baseline)
+
+
+@dataclass
+class OpenEndedTask:
+    """Simulated-user experiments of open-ended category learning (paper V-C)."""
+
+    name: str = "open_ended"
+    agent: AgentName = AgentName.category_model
+    representation: RepresentationName = RepresentationName.learned
+    alpha: float = 1.0  # Laplace smoothing of the category model
+
+
+@dataclass
+class OfflineCVTask:
+    """k-fold train-then-test cross-validation over a dataset (paper V-C, offline)."""
+
+    name: str = "offline_cv"
+    folds: int = 10
+    by_instance: bool = False  # keep each instance's views in one fold
+    agent: AgentName = AgentName.category_model
+    representation: RepresentationName = RepresentationName.learned
+    alpha: float = 1.0
+
+
 TASKS: dict[str, type] = {
     "scene_capture": SceneCaptureTask,
     "make_dataset": MakeDatasetTask,
+    "open_ended": OpenEndedTask,
+    "offline_cv": OfflineCVTask,
 }
 
 

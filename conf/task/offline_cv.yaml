@@ -1,0 +1,3 @@
+defaults:
+  - /schema/task@_here_: offline_cv
+  - _self_

@@ -1,0 +1,3 @@
+defaults:
+  - /schema/task@_here_: open_ended
+  - _self_

@@ -1,0 +1,122 @@
+"""Recognition wiring: config -> view source, representation pipeline, agent."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from mvlab.run.context import RunContext
+
+
+def view_source(cfg: DictConfig, ctx: RunContext):
+    """The dataset's views: a replayed recording, the synthetic dataset, or a PCD dataset."""
+    from mvlab.data.sources import PcdViews, RecordedViews
+
+    if cfg.source.kind.value == "replay":
+        if not cfg.source.path:
+            raise ValueError("source=replay needs source.path=<recording.mcap>")
+        return RecordedViews(cfg.source.path)
+    name = cfg.dataset.name
+    if name == "synthetic":
+        from mvlab.data.synthetic_dataset import synthetic_dataset
+        from mvlab.run.tasks.make_dataset import synthetic_settings
+
+        return synthetic_dataset(synthetic_settings(cfg), ctx.cache_dir)
+    if not cfg.dataset.root:
+        raise ValueError(f"dataset={name} needs dataset.root=<directory of the dataset>")
+    if name == "washington":
+        from mvlab.data.washington import WashingtonDataset
+
+        return PcdViews(WashingtonDataset(cfg.dataset.root, frame_stride=cfg.dataset.frame_stride))
+    if name == "restaurant":
+        from mvlab.data.restaurant import RestaurantDataset
+
+        return PcdViews(RestaurantDataset(cfg.dataset.root))
+    raise ValueError(f"unknown dataset.name={name!r}; choose synthetic, washington or restaurant")
+
+
+def viewpoint_setup_of(cfg: DictConfig):
+    from mvlab.views import viewpoint_setup
+
+    v = cfg.views
+    setup = v.setup.value
+    params = {"orthographic": {}, "orbit": {"azimuths": v.azimuths,
+                                            "elevation_deg": v.elevation_deg},
+              "sphere": {"azimuths": v.azimuths, "elevations": v.elevations}}[setup]
+    return viewpoint_setup(setup, **params)
+
+
+def projection_of(cfg: DictConfig):
+    from mvlab.views import ProjectionSettings
+
+    return ProjectionSettings(recognition_resolution=cfg.views.recognition_resolution,
+                              grasp_resolution=cfg.views.grasp_resolution,
+                              grasp_side_m=cfg.views.grasp_side_m)
+
+
+def depth_encoder(cfg: DictConfig):
+    """The grasp network's bottleneck from ``grasp_checkpoint``."""
+    from mvlab.grasp.checkpoint import load_checkpoint
+    from mvlab.models.representation import DepthNetEncoder
+    from mvlab.models.rgb import file_digest
+
+    path = Path(cfg.grasp_checkpoint)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"grasp_checkpoint={path}: no such file; train one with `mvlab task=train_grasp` "
+            "or point grasp_checkpoint at a checkpoint")
+    net, _, _ = load_checkpoint(path)
+    return DepthNetEncoder(net, weights_id=file_digest(path), num_threads=cfg.torch_threads)
+
+
+def rgb_encoder(cfg: DictConfig):
+    from mvlab.models.rgb import make_rgb_encoder
+
+    m = cfg.modality
+    name = m.rgb_encoder.value
+    if name == "efficientnet_lite0":
+        return make_rgb_encoder(name, resolution=m.rgb_resolution, num_threads=cfg.torch_threads)
+    if name == "vit":
+        if not m.vit_model:
+            raise ValueError("modality.rgb_encoder=vit needs modality.vit_model=<local directory "
+                             "or Hugging Face id in your cache>")
+        return make_rgb_encoder(name, source=m.vit_model, num_threads=cfg.torch_threads)
+    return make_rgb_encoder(name)
+
+
+def pipeline_of(cfg: DictConfig):
+    """The representation pipeline the task's ``representation`` and ``modality`` name."""
+    from mvlab.models.recognition import GoodEncoder, RecognitionPipeline
+    from mvlab.models.representation import ObjectEncoder
+
+    setup, projection = viewpoint_setup_of(cfg), projection_of(cfg)
+    if cfg.task.representation.value == "good":
+        return RecognitionPipeline(setup, projection, GoodEncoder())
+    modality = cfg.modality.name.value
+    encoder = ObjectEncoder(
+        modality, pooling=cfg.pooling.value,
+        depth_encoder=depth_encoder(cfg) if modality in ("depth", "rgbd") else None,
+        rgb_encoder=rgb_encoder(cfg) if modality in ("rgb", "rgbd") else None,
+    )
+    return RecognitionPipeline(setup, projection, encoder)
+
+
+def agent_factory(cfg: DictConfig):
+    from mvlab.learn import CategoryModel, NearestNeighbourAgent
+
+    if cfg.task.agent.value == "nearest_neighbour":
+        return NearestNeighbourAgent
+    alpha = float(cfg.task.alpha)
+    return lambda: CategoryModel(alpha=alpha)
+
+
+def features_of(cfg: DictConfig, ctx: RunContext):
+    """(source, pipeline, (N, d) features) with the feature cache under ``cache_dir``."""
+    from mvlab.models.feature_cache import FeatureCache
+    from mvlab.models.recognition import dataset_features
+
+    source = view_source(cfg, ctx)
+    pipeline = pipeline_of(cfg)
+    features = dataset_features(source, pipeline, FeatureCache(ctx.cache_dir / "features"))
+    return source, pipeline, features
