@@ -15,6 +15,7 @@ from mvlab.record import (
     iter_objects,
     read_config,
     read_metadata,
+    schemas,
 )
 from mvlab.record.codec import matrix_from_quaternion, quaternion_from_matrix
 from mvlab.record.schemas import EVENT_SCHEMAS, SESSION_KEYS, TOPICS
@@ -242,3 +243,14 @@ def test_quaternion_conversion_is_inverse(rng):
         np.testing.assert_allclose(matrix_from_quaternion(quaternion_from_matrix(R)), R, atol=1e-12)
     R = np.diag([1.0, -1.0, -1.0])
     np.testing.assert_allclose(quaternion_from_matrix(R), [1, 0, 0, 0], atol=1e-12)
+
+
+def test_schema_docstring_documents_every_field():
+    doc = schemas.__doc__
+    for name, schema in EVENT_SCHEMAS.items():
+        line = next(ln for ln in doc.splitlines() if ln.startswith(f"- {name}"))
+        block = doc[doc.index(line) :].split("\n- ")[0]
+        for field in schema["properties"]:
+            assert field in block, f"{name}.{field} missing from the schemas docstring"
+    for topic in TOPICS.values():
+        assert f"{topic.name} " in doc and topic.schema in doc

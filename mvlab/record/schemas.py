@@ -31,8 +31,22 @@ topic                  schema                      content
 Each object cloud on ``/objects/cloud`` is paired with one ``/objects/info`` message carrying the
 same ``log_time`` and MCAP ``sequence``; readers join the two (``mvlab.record.iter_objects``).
 
-Every recording starts with a metadata record ``mvlab.session`` (keys in ``SESSION_KEYS``) and
-holds the fully resolved run configuration as the attachment ``config.yaml``.
+Event fields (JSON Schemas in ``EVENT_SCHEMAS``; ``?`` marks nullable, ``+`` extra fields allowed)
+-------------------------------------------------------------------------------------------------
+
+- mvlab.Interaction: experiment, iteration, action (teach|ask|correct), category, predicted?,
+  correct?, view_id, known_categories, stored_instances, window_accuracy?
+- mvlab.GraspAttempt +: episode, attempt, object_id, category?, method, view {setup, index},
+  pose {position [x, y, z] metres, orientation [x, y, z, w]} in the world frame, width_m,
+  quality, outcome (success|failure), reason?
+- mvlab.SceneSpec +: seed, objects [{instance_id, category?, urdf, scale, position (metres),
+  orientation_xyzw}]
+- mvlab.Episode +: episode, event (start|end|summary)
+- mvlab.ObjectInfo +: object_id, category?, instance?, view_id?, optional scene?, episode?
+
+Every recording starts with a metadata record ``mvlab.session`` (keys in ``SESSION_KEYS``:
+mvlab_version, git_commit, task, seed, start_time, python_version, torch_version; all strings)
+and holds the fully resolved run configuration as the attachment ``config.yaml``.
 """
 
 from dataclasses import dataclass
