@@ -132,3 +132,23 @@ def test_corrupt_chunk_is_a_recording_error(bad_files, tmp_path):
     with pytest.raises(RecordingError, match=r"broken\.mcap"):
         with Recording(broken) as recording:
             list(recording.messages())
+
+
+def test_boundaries_reach_the_file_before_close(tmp_path):
+    path = tmp_path / "open.mcap"
+    snapshots = []
+    with Recorder(path, task="t", seed=0, config_yaml="", flush_interval_s=3600) as rec:
+        rec.log_event("Episode", {"episode": 0, "event": "start"}, 0)
+        rec.log_event("Episode", {"episode": 0, "event": "end"}, 1)
+        rec.log_event("Episode", {"episode": 1, "event": "start"}, 2)
+        snapshots.append(path.read_bytes())
+        rec.boundary()
+        snapshots.append(path.read_bytes())
+    counts = []
+    for index, data in enumerate(snapshots):
+        cut = tmp_path / f"snapshot{index}.mcap"
+        cut.write_bytes(data)
+        with pytest.raises(TruncatedRecordingError):
+            Recording(cut)
+        counts.append(recover(cut, tmp_path / f"fixed{index}.mcap").messages)
+    assert counts == [2, 3]

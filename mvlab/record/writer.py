@@ -1,9 +1,10 @@
 """Recorder: writes one session (perception data and events) to a crash-safe MCAP file.
 
 Data reaches the file in zstd-compressed chunks. The recorder flushes the open chunk at every
-``boundary()`` (episode or experiment end) and, from a background thread, at least once every
-``flush_interval_s`` seconds of wall time, so a process killed with SIGKILL loses at most the
-messages of its last interval; `mvlab-rec recover` turns such a file into a valid one.
+``boundary()`` (episode or experiment end; an ``Episode`` end or summary event is one) and,
+from a background thread, at least once every ``flush_interval_s`` seconds of wall time, so a
+process killed with SIGKILL loses at most the messages of its last interval; `mvlab-rec recover`
+turns such a file into a valid one.
 """
 
 import json
@@ -44,6 +45,7 @@ from mvlab.record.validation import validate
 
 _MAX_TIME = 2**64
 _MAX_SEQUENCE = 2**32
+_BOUNDARY_EVENTS = ("end", "summary")
 _JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
 
@@ -246,7 +248,10 @@ class Recorder:
         *,
         publish_time: int | None = None,
     ) -> None:
-        """Log a JSON event (``Interaction`` / ``mvlab.Interaction`` etc.), validated first."""
+        """Log a JSON event (``Interaction`` / ``mvlab.Interaction`` etc.), validated first.
+
+        An ``Episode`` event ``end`` or ``summary`` is a boundary: the file is flushed after it.
+        """
         t = check_time(log_time)
         schema_name = event_schema_name(type_name)
         if schema_name == "mvlab.ObjectInfo":
@@ -260,6 +265,8 @@ class Recorder:
         self._write_bytes(
             topic or EVENT_TOPICS[schema_name], schema_name, JSON, data, t, publish_time
         )
+        if schema_name == "mvlab.Episode" and value["event"] in _BOUNDARY_EVENTS:
+            self.boundary()
 
     def boundary(self) -> None:
         """Flush now (episode / experiment boundary): everything logged so far reaches the file."""
