@@ -1,10 +1,13 @@
 """Local reference frame of an object cloud (paper Sec. III-A): centroid + PCA axes, signs fixed.
 
-X and Y are the first and second eigenvectors of the normalised covariance, Z = X x Y. Eigenvector
-signs are arbitrary, so, as in the GOOD descriptor, X and Y are turned towards the side holding the
-majority of points; when that majority is within a margin (a near-symmetric spread) the sign of the
-third moment decides, so sensor noise does not flip the frame. The same object in any pose thereby
-gets the same frame.
+X, Y, Z are the eigenvectors of the normalised covariance in descending eigenvalue order, with
+Z = X x Y. Eigenvector signs are arbitrary, so, as in the GOOD descriptor, each axis is turned
+towards the side holding the majority of points; where that majority is within a margin (a
+near-symmetric spread, where sensor noise could flip it) the sign of the third moment decides.
+The two most decisive axes keep their signs and the least decisive one follows from Z = X x Y, so
+an object symmetric about one axis (a cylinder seen from one side) still gets the same frame in
+any pose. Only for shapes without two decisive axes does a tie-break apply, and those are
+symmetric under the resulting 180-degree turn, so their views do not change.
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ from mvlab.views.cloud import DegenerateCloudError, finite_cloud
 
 POINT_SPREAD_M = 1e-9
 LINE_SPREAD_RATIO = 1e-6
+SIGN_MARGIN = 0.05
+ROUND_OFF_RATIO = 1e-9
 
 
 @dataclass(frozen=True)
@@ -54,7 +59,7 @@ class ObjectFrame:
         return np.asarray(points_object) @ self.axes.T + self.origin
 
 
-def local_reference_frame(points: np.ndarray, sign_margin: float = 0.1) -> ObjectFrame:
+def local_reference_frame(points: np.ndarray, sign_margin: float = SIGN_MARGIN) -> ObjectFrame:
     """Object frame of an (N, 3) world cloud in metres; NaN/inf rows are ignored.
 
     `sign_margin` is the lead, as a fraction of all points, one side of an axis needs over the
@@ -67,7 +72,7 @@ def local_reference_frame(points: np.ndarray, sign_margin: float = 0.1) -> Objec
 
 
 def frame_and_local_points(
-    points: np.ndarray, sign_margin: float = 0.1
+    points: np.ndarray, sign_margin: float = SIGN_MARGIN
 ) -> tuple[ObjectFrame, np.ndarray]:
     """Object frame of a finite (N, 3) cloud and its points in that frame, as (3, N) metres."""
     if not 0.0 <= sign_margin < 1.0:
@@ -87,22 +92,15 @@ def frame_and_local_points(
             f"object cloud is degenerate: all {n_points} points lie on a line "
             f"(second spread {spread[1]:.2e} m vs first {spread[0]:.2e} m)"
         )
-    principal = eigenvectors[:, ::-1][:, :2]
-    principal = principal * _canonical_signs(principal)
-    principal = principal * _majority_signs(principal.T @ centred_t, sign_margin)
-    axes = np.column_stack([principal, _cross(principal[:, 0], principal[:, 1])])
+    axes = eigenvectors[:, ::-1] * _canonical_signs(eigenvectors[:, ::-1])
     local_t = axes.T @ centred_t
+    signs = _disambiguated_signs(axes, local_t, sign_margin)
+    axes = axes * signs
+    local_t *= signs[:, None]
     frame = ObjectFrame(
         origin=centroid, axes=axes, bbox_min_m=local_t.min(axis=1), bbox_max_m=local_t.max(axis=1)
     )
     return frame, local_t
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (np.cross costs more than the whole PCA here)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
 
 
 def _canonical_signs(vectors: np.ndarray) -> np.ndarray:
@@ -111,20 +109,33 @@ def _canonical_signs(vectors: np.ndarray) -> np.ndarray:
     return np.where(vectors[rows, np.arange(vectors.shape[1])] < 0.0, -1.0, 1.0)
 
 
-def _majority_signs(coords_t: np.ndarray, margin: float) -> np.ndarray:
-    """Per-axis sign turning each row of (A, N) coordinates towards its majority side.
+def _disambiguated_signs(axes: np.ndarray, coords_t: np.ndarray, margin: float) -> np.ndarray:
+    """Signs (3,) for the orthonormal columns of `axes` making the frame right-handed.
 
-    The point majority decides where it leads by more than `margin`; otherwise the normalised
-    third moment does when it exceeds `margin`; otherwise (a symmetric spread) the sign stays.
+    coords_t: (3, N) points along those axes. An axis is decided by its point majority where that
+    leads by more than `margin`, else by its normalised third moment where that exceeds `margin`;
+    an axis without spread (a plate's normal) is never decided. Coordinates within round-off of
+    zero count for neither side. The least decisive axis takes the sign that makes the frame
+    right-handed.
     """
     n_points = coords_t.shape[1]
+    second = np.einsum("an,an->a", coords_t, coords_t) / n_points
+    spread = np.sqrt(second)
+    zero = ROUND_OFF_RATIO * spread[0]
     majority = (
-        np.count_nonzero(coords_t > 0, axis=1) - np.count_nonzero(coords_t < 0, axis=1)
+        np.count_nonzero(coords_t > zero, axis=1) - np.count_nonzero(coords_t < -zero, axis=1)
     ) / n_points
-    squares = coords_t * coords_t
-    second = squares.sum(axis=1) / n_points
-    third = (squares * coords_t).sum(axis=1) / n_points
-    skew = third / np.maximum(second, np.finfo(float).tiny) ** 1.5
-    fallback = np.where(np.abs(skew) > margin, skew, 1.0)
-    decided = np.where(np.abs(majority) > margin, majority, fallback)
-    return np.where(decided < 0.0, -1.0, 1.0)
+    flat = spread < LINE_SPREAD_RATIO * spread[0]
+    skew = np.einsum("an,an,an->a", coords_t, coords_t, coords_t) / n_points
+    skew = np.where(flat, 0.0, skew / np.where(flat, 1.0, second) ** 1.5)
+    majority = np.where(flat, 0.0, majority)
+    by_majority = np.abs(majority) > margin
+    by_skew = ~by_majority & (np.abs(skew) > margin)
+    statistic = np.where(by_majority, majority, np.where(by_skew, skew, 1.0))
+    signs = np.where(statistic < 0.0, -1.0, 1.0)
+    rank = 2 * by_majority + by_skew.astype(int)
+    least_decisive = np.lexsort((np.abs(statistic), rank))[0]
+    signs[least_decisive] = 1.0
+    if np.linalg.det(axes * signs) < 0.0:
+        signs[least_decisive] = -1.0
+    return signs

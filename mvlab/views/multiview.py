@@ -15,7 +15,7 @@ import numpy as np
 
 from mvlab.views.cloud import finite_cloud
 from mvlab.views.entropy import best_view
-from mvlab.views.frame import ObjectFrame, frame_and_local_points
+from mvlab.views.frame import SIGN_MARGIN, ObjectFrame, frame_and_local_points
 from mvlab.views.projection import ViewBatch, ZBuffer, pixel_affine
 from mvlab.views.viewpoints import ViewpointSetup, camera_rotations
 
@@ -29,7 +29,7 @@ class ProjectionSettings:
     recognition_resolution: int = 64
     grasp_resolution: int = 64
     grasp_side_m: float = 0.45
-    sign_margin: float = 0.1
+    sign_margin: float = SIGN_MARGIN
 
     def __post_init__(self) -> None:
         for field in ("recognition_resolution", "grasp_resolution"):
