@@ -1,0 +1,73 @@
+"""Augmentation moves labels with the image: decode the maps of the moved grasps on the moved
+image and find them where the image content went."""
+
+import numpy as np
+import pytest
+
+from mvlab.grasp.augment import AugmentSettings, random_augmentation, transform_view
+from mvlab.grasp.decode import decode_grasps
+from mvlab.grasp.maps import draw_grasp_maps
+from mvlab.grasp.metrics import angle_difference
+from mvlab.grasp.representation import Grasp2D
+from mvlab.grasp.samples import synthetic_blob_samples
+
+MAX_WIDTH = 40.0
+
+
+def _bar_view(angle: float) -> tuple[np.ndarray, Grasp2D]:
+    """A thin bar through the image centre along ``angle`` and a grasp across it at its end."""
+    size = 64
+    rows, cols = np.mgrid[0:size, 0:size].astype(float)
+    c = (size - 1) / 2.0
+    along = (cols - c) * np.cos(angle) + (rows - c) * np.sin(angle)
+    across = -(cols - c) * np.sin(angle) + (rows - c) * np.cos(angle)
+    depth = np.where((np.abs(along) <= 20) & (np.abs(across) <= 3), 0.8, 0.0)
+    grasp = Grasp2D(c + 12 * np.cos(angle), c + 12 * np.sin(angle), angle + np.pi / 2, 10.0)
+    return depth, grasp
+
+
+def test_rotation_turns_image_and_grasp_together() -> None:
+    depth, grasp = _bar_view(0.0)
+    theta = np.deg2rad(60)
+    moved_depth, moved = transform_view(depth, [grasp], theta, 1.0)
+    expected_depth, expected = _bar_view(theta)
+    agreement = np.mean((moved_depth > 0) == (expected_depth > 0))
+    assert agreement > 0.98
+    (g,) = moved
+    assert np.hypot(g.u - expected.u, g.v - expected.v) < 1e-9
+    assert angle_difference(g.angle, expected.angle) < 1e-9
+    maps = draw_grasp_maps(moved, moved_depth.shape, MAX_WIDTH)
+    (decoded,) = decode_grasps(maps, MAX_WIDTH)
+    assert np.hypot(decoded.u - g.u, decoded.v - g.v) <= 1.0
+    assert np.rad2deg(angle_difference(decoded.angle, g.angle)) <= 1.0
+    assert moved_depth[int(round(decoded.v)), int(round(decoded.u))] == pytest.approx(0.8)
+
+
+def test_zoom_scales_width_and_shift_moves_centre() -> None:
+    depth, grasp = _bar_view(0.0)
+    moved_depth, (g,) = transform_view(depth, [grasp], 0.0, 1.25, (3.0, -2.0))
+    c = 31.5
+    assert g.u == pytest.approx(c + 12 * 1.25 + 3.0)
+    assert g.v == pytest.approx(c - 2.0)
+    assert g.width == pytest.approx(12.5)
+    assert np.count_nonzero(moved_depth) == pytest.approx(1.25**2 * np.count_nonzero(depth), 0.1)
+
+
+def test_grasps_leaving_the_image_are_dropped() -> None:
+    depth, grasp = _bar_view(0.0)
+    _, kept = transform_view(depth, [grasp], 0.0, 1.0, (30.0, 0.0))
+    assert kept == []
+
+
+def test_random_augmentation_is_deterministic_and_keeps_labels_on_the_object() -> None:
+    samples = synthetic_blob_samples(8, 64, np.random.default_rng(3))
+    settings = AugmentSettings()
+    for sample in samples:
+        first = random_augmentation(sample.depth, sample.grasps, np.random.default_rng(7), settings)
+        again = random_augmentation(sample.depth, sample.grasps, np.random.default_rng(7), settings)
+        np.testing.assert_array_equal(first[0], again[0])
+        assert first[1] == again[1]
+        for g in first[1]:
+            assert first[0][int(round(g.v)), int(round(g.u))] > 0
+    with pytest.raises(ValueError, match="zoom_range"):
+        AugmentSettings(zoom_range=(1.2, 1.0))

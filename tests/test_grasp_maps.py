@@ -1,0 +1,69 @@
+"""Grasp maps drawn from rectangles decode back to the same grasps; decoding is NaN-safe."""
+
+import numpy as np
+import pytest
+
+from mvlab.grasp.decode import DecodeSettings, decode_grasps, grasps_to_world
+from mvlab.grasp.maps import GraspMaps, draw_grasp_maps
+from mvlab.grasp.metrics import angle_difference
+from mvlab.grasp.representation import Grasp2D
+
+MAX_WIDTH = 40.0
+
+
+def test_maps_mark_the_centre_third_of_each_rectangle() -> None:
+    grasp = Grasp2D(32.0, 32.0, 0.0, 30.0)  # centre third: 10 px along u, jaw 15 px along v
+    maps = draw_grasp_maps([grasp], (64, 64), MAX_WIDTH)
+    rows, cols = np.nonzero(maps.quality)
+    assert cols.min() == 27 and cols.max() == 37
+    assert rows.min() == 25 and rows.max() == 39
+    assert np.all(maps.cos2[rows, cols] == pytest.approx(1.0))
+    assert np.all(maps.width[rows, cols] == pytest.approx(30.0 / MAX_WIDTH))
+    assert maps.quality.sum() == np.count_nonzero(maps.width)
+
+
+@pytest.mark.parametrize(
+    "grasps",
+    [
+        [Grasp2D(20.0, 40.0, np.deg2rad(35), 18.0)],
+        [Grasp2D(15.0, 15.0, np.deg2rad(-80), 24.0), Grasp2D(48.0, 44.0, np.deg2rad(89), 12.0)],
+    ],
+)
+def test_drawn_maps_decode_back(grasps: list[Grasp2D]) -> None:
+    maps = draw_grasp_maps(grasps, (64, 64), MAX_WIDTH)
+    decoded = decode_grasps(maps, MAX_WIDTH, DecodeSettings(min_distance_px=4, top_k=5))
+    assert len(decoded) == len(grasps)
+    for truth in grasps:
+        best = min(decoded, key=lambda g: np.hypot(g.u - truth.u, g.v - truth.v))
+        assert np.hypot(best.u - truth.u, best.v - truth.v) <= 1.0
+        assert np.rad2deg(angle_difference(best.angle, truth.angle)) <= 1.0
+        assert abs(best.width - truth.width) <= 1.0
+        assert 0.0 < best.quality <= 1.0
+
+
+def test_decoding_ranks_by_quality_and_ignores_nan() -> None:
+    maps = draw_grasp_maps([Grasp2D(16.0, 16.0, 0.0, 12.0)], (32, 32), MAX_WIDTH)
+    quality = maps.quality * 0.5
+    quality[24:27, 24:27] = 0.9
+    quality[0:4, 28:32] = np.nan
+    noisy = GraspMaps(quality, maps.cos2, np.where(quality > 0.8, np.nan, maps.sin2), maps.width)
+    decoded = decode_grasps(noisy, MAX_WIDTH, DecodeSettings(top_k=3, min_distance_px=3))
+    assert [(g.u, g.v) for g in decoded[:2]] == [(25.0, 25.0), (16.0, 16.0)]
+    assert decoded[0].quality > decoded[1].quality
+    assert all(np.isfinite([g.u, g.v, g.angle, g.width, g.quality]).all() for g in decoded)
+
+
+def test_empty_or_all_nan_maps_give_no_grasp() -> None:
+    nan = np.full((16, 16), np.nan)
+    assert decode_grasps(GraspMaps(nan, nan, nan, nan), MAX_WIDTH) == []
+    zero = np.zeros((16, 16))
+    assert decode_grasps(GraspMaps(zero, zero, zero, zero), MAX_WIDTH) == []
+
+
+def test_decoded_grasps_lift_to_world_in_order() -> None:
+    grasps = [Grasp2D(20.0, 20.0, 0.0, 10.0, 0.9), Grasp2D(2.0, 2.0, 0.0, 10.0, 0.5)]
+    depth = np.full((32, 32), np.nan)
+    depth[16:24, 16:24] = 0.6
+    world = grasps_to_world(grasps, depth, np.eye(4), 0.004)
+    assert world[0].is_valid and world[0].position[2] == pytest.approx(0.6)
+    assert not world[1].is_valid  # nearest surface 8 cm away, beyond Delta = 2.5 cm

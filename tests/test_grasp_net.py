@@ -1,0 +1,84 @@
+"""Grasp autoencoder: output and bottleneck shapes, input checks, one optimiser step learns."""
+
+import numpy as np
+import pytest
+import torch
+
+from mvlab.grasp.maps import draw_grasp_maps
+from mvlab.grasp.samples import synthetic_blob_samples
+from mvlab.grasp.training import grasp_loss
+from mvlab.models.grasp_net import GraspNet, GraspNetConfig, build_grasp_net
+
+torch.set_num_threads(2)
+
+
+@pytest.mark.parametrize("height, width", [(64, 64), (96, 96), (32, 48)])
+def test_output_and_bottleneck_shapes(height: int, width: int) -> None:
+    model = build_grasp_net(seed=0).eval()
+    x = torch.rand(2, 1, height, width)
+    with torch.no_grad():
+        out = model(x)
+        code = model.encode(x)
+    for tensor in out:
+        assert tensor.shape == (2, 1, height, width)
+    assert out.maps().shape == (2, 4, height, width)
+    assert code.shape == (2, model.representation_size(height, width))
+    assert model.bottleneck(x).shape == (2, 16, height // 8, width // 8)
+    assert float(out.quality.min()) >= 0 and float(out.quality.max()) <= 1
+    assert float(out.cos2.abs().max()) <= 1 and float(out.width.min()) >= 0
+
+
+def test_architecture_has_eight_convolutions_and_seven_deconvolutions() -> None:
+    model = GraspNet()
+    convs = [m for m in model.encoder.modules() if isinstance(m, torch.nn.Conv2d)]
+    deconvs = [m for m in model.decoder.modules() if isinstance(m, torch.nn.ConvTranspose2d)]
+    norms = [m for m in model.modules() if isinstance(m, torch.nn.BatchNorm2d)]
+    assert len(convs) == 8 and len(deconvs) == 7 and len(norms) == 14
+    assert model.representation_size(64, 64) <= 1024
+
+
+def test_bad_inputs_and_configs_are_rejected() -> None:
+    model = GraspNet()
+    with pytest.raises(ValueError, match="multiples of 8"):
+        model(torch.rand(1, 1, 60, 64))
+    with pytest.raises(ValueError, match=r"\(N, 1, H, W\)"):
+        model(torch.rand(1, 3, 64, 64))
+    with pytest.raises(ValueError, match="total strides"):
+        GraspNetConfig(decoder_strides=(1, 1, 1, 1, 1, 2, 2))
+    with pytest.raises(ValueError, match="unknown settings"):
+        GraspNetConfig.from_dict({"filters": 3})
+
+
+def test_same_seed_same_weights() -> None:
+    a, b, c = build_grasp_net(seed=1), build_grasp_net(seed=1), build_grasp_net(seed=2)
+    pa, pb, pc = (torch.cat([p.flatten() for p in m.parameters()]) for m in (a, b, c))
+    assert torch.equal(pa, pb) and not torch.equal(pa, pc)
+
+
+def test_gradient_step_changes_weights_and_lowers_loss() -> None:
+    samples = synthetic_blob_samples(16, 32, np.random.default_rng(0))
+    depth = torch.from_numpy(np.stack([s.depth for s in samples])[:, None])
+    targets = torch.from_numpy(
+        np.stack([draw_grasp_maps(s.grasps, (32, 32), 40.0).stack() for s in samples])
+    )
+    model = build_grasp_net(seed=0)
+    optimiser = torch.optim.Adam(model.parameters(), lr=1e-3)
+    before = [p.detach().clone() for p in model.parameters()]
+    losses = []
+    for _ in range(5):
+        loss = grasp_loss(model(depth), targets, depth, reconstruction_weight=1.0)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+        losses.append(loss.item())
+    assert all(not torch.equal(b, p) for b, p in zip(before, model.parameters(), strict=True))
+    assert losses[-1] < losses[0]
+
+
+def test_reconstruction_weight_zero_switches_the_term_off() -> None:
+    model = build_grasp_net(seed=0)
+    depth = torch.rand(2, 1, 16, 16)
+    out = model(depth)
+    targets = out.maps().detach()
+    assert grasp_loss(out, targets, depth, 0.0).item() == pytest.approx(0.0, abs=1e-12)
+    assert grasp_loss(out, targets, depth, 1.0).item() > 0.0
