@@ -1,0 +1,83 @@
+"""Recognition tasks end to end through the Hydra app on a tiny synthetic dataset."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from mvlab.learn import metrics_from_events
+from mvlab.record import Recording
+
+DATASET = ["dataset.categories=[apple,coffee_mug,cereal_box]", "dataset.instances_per_category=2",
+           "dataset.views_per_instance=9", "dataset.image_size=64"]
+FAST_RGB = ["modality=rgb", "modality.rgb_encoder=histogram"]
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("cache")
+
+
+def mvlab(run_dir: Path, cache: Path, *overrides: str) -> dict:
+    result = subprocess.run(
+        [sys.executable, "-m", "mvlab.run.app", *DATASET, *overrides, f"cache_dir={cache}",
+         f"hydra.run.dir={run_dir}"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    return json.loads((run_dir / "summary.json").read_text())
+
+
+def interaction_payloads(path: Path) -> list[bytes]:
+    with open(path, "rb") as f:
+        return [m.data for _, _, m in make_reader(f).iter_messages(topics=["/interaction"])]
+
+
+def test_open_ended_records_reproduce_summary_and_are_deterministic(tmp_path, cache):
+    args = ("task=open_ended", "experiments=2", "seed=5", *FAST_RGB)
+    summary = mvlab(tmp_path / "a", cache, *args)
+    assert [e["seed"] for e in summary["experiments"]] == [5, 6]
+    assert summary["categories"] == 3 and summary["views"] == 54
+    with Recording(tmp_path / "a" / "session.mcap") as rec:
+        events = [m.value for m in rec.messages("/interaction")]
+    assert {e["action"] for e in events} >= {"teach", "ask"}
+    replayed = metrics_from_events(events, num_categories=3)
+    for i, row in enumerate(summary["experiments"]):
+        for key in ("qci", "alc", "aic", "gca", "apa", "stop_reason"):
+            assert replayed[i][key] == pytest.approx(row[key]), key
+    again = mvlab(tmp_path / "b", cache, *args)
+    assert again["experiments"] == summary["experiments"]
+    assert interaction_payloads(tmp_path / "a" / "session.mcap") == interaction_payloads(
+        tmp_path / "b" / "session.mcap")
+
+
+def test_replayed_dataset_reproduces_live_run(tmp_path, cache):
+    live = mvlab(tmp_path / "live", cache, "task=open_ended", "experiments=1", *FAST_RGB)
+    dataset = next((cache / "datasets").glob("synthetic-*.mcap"))
+    replay = mvlab(tmp_path / "replay", cache, "task=open_ended", "experiments=1", *FAST_RGB,
+                   "source=replay", f"source.path={dataset}")
+    assert replay["experiments"] == live["experiments"]
+
+
+def test_offline_cv_and_good_baseline(tmp_path, cache):
+    summary = mvlab(tmp_path / "cv", cache, "task=offline_cv", "task.folds=3",
+                    "task.representation=good")
+    for key in ("instance_accuracy", "class_accuracy"):
+        assert 1 / 3 < summary[key] <= 1.0
+    assert summary["seconds_per_object"] > 0 and len(summary["fold_accuracies"]) == 3
+
+
+def test_depth_modality_uses_the_grasp_checkpoint(tmp_path, cache):
+    from mvlab.grasp.checkpoint import save_checkpoint
+    from mvlab.models.grasp_net import build_grasp_net
+
+    checkpoint = tmp_path / "net.pt"
+    net = build_grasp_net(seed=0)
+    save_checkpoint(checkpoint, net, net.config.to_dict(), {"note": "untrained"})
+    summary = mvlab(tmp_path / "depth", cache, "task=open_ended", "experiments=1",
+                    "modality=depth", f"grasp_checkpoint={checkpoint}")
+    assert summary["experiments"][0]["alc"] >= 1
+    assert summary["representation"]["encoder"]["depth"]["name"] == "grasp_net"
