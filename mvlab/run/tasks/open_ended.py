@@ -32,6 +32,9 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
 
     results = []
     for i in range(cfg.experiments):
+        ctx.recorder.log_event("Episode", {"episode": i, "event": "start", "seed": ctx.seed + i,
+                                           "categories": len(pool), "views": len(index)},
+                               next(clock))
         results.append(run_experiment(make_agent(), pool, ctx.seed + i, settings, i, emit,
                                       features=lambda view_id: features[index[view_id]]))
         ctx.recorder.boundary()

@@ -1,0 +1,51 @@
+"""The open-ended evaluation table (paper Table III) from recorded runs, as markdown.
+
+    .venv/bin/python -m analysis.open_ended_table recordings/multirun/... [-o table.md]
+
+Every run's metrics are recomputed from its ``/interaction`` messages; rows are approaches
+(representation x setup x modality x agent), columns the protocol metrics as mean (std) over
+experiments, plus how many experiments learned every category.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import pandas as pd
+
+from analysis.recordings import approach_name, open_ended_runs, run_dirs
+
+METRICS = [("qci", "#QCI"), ("alc", "ALC"), ("aic", "AIC"), ("gca", "GCA"), ("apa", "APA")]
+
+
+def table(experiments: pd.DataFrame) -> pd.DataFrame:
+    experiments = experiments.assign(approach=experiments.apply(approach_name, axis=1),
+                                     complete=experiments["alc"] == experiments["categories"])
+    grouped = experiments.groupby("approach", sort=False)
+    out = pd.DataFrame({"experiments": grouped.size(),
+                        "all learned": grouped["complete"].sum().astype(int)})
+    for key, title in METRICS:
+        mean, std = grouped[key].mean(), grouped[key].std(ddof=0)
+        digits = 1 if key in ("qci", "alc") else 2 if key == "aic" else 3
+        out[title] = [f"{m:.{digits}f} ({s:.{digits}f})" for m, s in zip(mean, std, strict=True)]
+    out["stop"] = grouped["stop_reason"].agg(lambda s: ", ".join(sorted(set(s))))
+    return out.reset_index()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("roots", nargs="+", type=Path)
+    parser.add_argument("-o", "--output", type=Path)
+    args = parser.parse_args()
+    experiments = open_ended_runs(run_dirs(args.roots))
+    if experiments.empty:
+        raise SystemExit(f"no open_ended recordings under {[str(r) for r in args.roots]}")
+    markdown = table(experiments).to_markdown(index=False)
+    print(markdown)
+    if args.output:
+        args.output.write_text(markdown + "\n")
+
+
+if __name__ == "__main__":
+    main()

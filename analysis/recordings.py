@@ -1,0 +1,65 @@
+"""Load run directories (``session.mcap`` + ``summary.json``) into pandas tables.
+
+A run is described by its recorded config (the ``config.yaml`` attachment) and measured by what
+it recorded; nothing here trusts ``summary.json`` for figures that the recording holds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import pandas as pd
+import yaml
+
+from mvlab.learn import ProtocolSettings, metrics_from_events
+from mvlab.record import Recording
+
+
+def run_dirs(roots: Iterable[str | Path]) -> list[Path]:
+    """Every directory holding a ``session.mcap`` under the given roots (sorted)."""
+    found: set[Path] = set()
+    for root in map(Path, roots):
+        if (root / "session.mcap").is_file():
+            found.add(root)
+        found.update(p.parent for p in root.rglob("session.mcap"))
+    return sorted(found)
+
+
+def run_config(run: Path) -> dict:
+    with Recording(run / "session.mcap") as rec:
+        return yaml.safe_load(rec.config())
+
+
+def open_ended_runs(runs: Iterable[Path]) -> pd.DataFrame:
+    """One row per open-ended experiment, metrics recomputed from ``/interaction``."""
+    rows = []
+    for run in runs:
+        cfg = run_config(run)
+        if cfg["task"]["name"] != "open_ended":
+            continue
+        with Recording(run / "session.mcap") as rec:
+            events = [m.value for m in rec.messages("/interaction")]
+            starts = [m.value for m in rec.messages("/episode") if m.value["event"] == "start"]
+        categories = {s["episode"]: s["categories"] for s in starts}
+        protocol = ProtocolSettings(**cfg["protocol"])
+        for n in sorted(set(categories.values())):
+            subset = [e for e in events if categories[e["experiment"]] == n]
+            for experiment, m in metrics_from_events(subset, n, protocol).items():
+                rows.append({
+                    "run": str(run), "experiment": experiment,
+                    "setup": cfg["views"]["setup"], "modality": cfg["modality"]["name"],
+                    "rgb_encoder": cfg["modality"]["rgb_encoder"], "pooling": cfg["pooling"],
+                    "agent": cfg["task"]["agent"], "representation": cfg["task"]["representation"],
+                    "categories": n, **{k: m[k] for k in
+                                        ("qci", "alc", "aic", "gca", "apa", "stop_reason")},
+                })
+    return pd.DataFrame(rows)
+
+
+def approach_name(row: pd.Series) -> str:
+    if row["representation"] == "good":
+        return f"GOOD-like + {row['agent']}"
+    rgb = f" ({row['rgb_encoder']})" if row["modality"] != "depth" else ""
+    name = f"{row['modality']}{rgb} {row['setup']} {row['pooling']}"
+    return name if row["agent"] == "category_model" else f"{name} + {row['agent']}"
