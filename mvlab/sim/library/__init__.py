@@ -38,13 +38,16 @@ def select_categories(categories: int | list[str]) -> list[str]:
 
 def object_library(categories: int | list[str], instances_per_category: int, seed: int,
                    cache_dir: str | Path = DEFAULT_CACHE_DIR,
-                   progress: bool = True) -> list[ObjectSpec]:
-    """Specs of instances 0..n-1 of each category, built into ``cache_dir`` where missing."""
+                   progress: bool = True, collision: str = "grid") -> list[ObjectSpec]:
+    """Specs of instances 0..n-1 of each category, built into ``cache_dir`` where missing.
+
+    collision: decomposition of concave objects, "grid" (fast) or "coacd" (see ``collision``).
+    """
     names = select_categories(categories)
     if instances_per_category < 1:
         raise ValueError(f"instances_per_category must be >= 1, got {instances_per_category}")
     jobs = [(c, i) for c in names for i in range(instances_per_category)]
-    return [build_instance(c, i, seed, cache_dir)
+    return [build_instance(c, i, seed, cache_dir, collision)
             for c, i in tqdm(jobs, desc="object library", unit="obj", disable=not progress)]
 
 

@@ -15,24 +15,22 @@ import tempfile
 import zlib
 from pathlib import Path
 
-import coacd
 import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
 from mvlab.sim.library.categories import REGISTRY, generate
+from mvlab.sim.library.collision import METHODS, collision_pieces
 from mvlab.sim.library.model import ObjectModel
 from mvlab.sim.objects import ObjectSpec
 
 # Bump whenever generated geometry, colours or file layout change: it keys the cache.
-LIBRARY_VERSION = "1"
+LIBRARY_VERSION = "2"
 DEFAULT_CACHE_DIR = Path("recordings/cache/objects")
 URDF_NAME = "object.urdf"
-
-# Convex decomposition settings for concave objects: coarse but fast (about 2 s an object).
-COACD_SETTINGS = dict(threshold=0.08, max_convex_hull=8, preprocess_mode="off", resolution=1000,
-                      mcts_iterations=40, mcts_nodes=10, mcts_max_depth=2)
-
+# Rolling and spinning resistance, metres (lever arm of the contact's normal force). Without it
+# pybullet's solver sets small lying cylinders (batteries, markers) rolling from rest.
+ROLLING_FRICTION_M = 0.001
 
 def instance_rng(category: str, index: int, seed: int) -> np.random.Generator:
     """Generator for one instance, independent of which other categories exist."""
@@ -50,31 +48,41 @@ def generate_model(category: str, index: int, seed: int) -> ObjectModel:
     return generate(category, instance_rng(category, index, seed))
 
 
-def collision_pieces(model: ObjectModel, rng: np.random.Generator) -> list[trimesh.Trimesh]:
-    """Convex collision pieces: the convex hull, or a coacd decomposition for concave objects."""
-    if not model.concave:
-        return [model.solid.convex_hull]
-    coacd.set_log_level("error")
-    mesh = coacd.Mesh(np.asarray(model.solid.vertices), np.asarray(model.solid.faces))
-    parts = coacd.run_coacd(mesh, seed=int(rng.integers(2**31 - 1)), **COACD_SETTINGS)
-    hulls = [trimesh.Trimesh(v, f).convex_hull for v, f in parts]
-    return [h for h in hulls if h.volume > 0]
-
-
 def _fmt(values) -> str:
     return " ".join(f"{float(v):.9g}" for v in np.ravel(values))
 
 
-def inertial_xml(model: ObjectModel) -> str:
-    """URDF <inertial>: mass (kg), centre of mass, principal moments (kg m^2) and their axes."""
+def inertia_frame(model: ObjectModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centre of mass (m), inertial-frame rpy (rad) and principal moments (kg m^2).
+
+    When the tensor is diagonal in the object frame (to 0.1 %) the frame is not rotated, so
+    pybullet's base orientation equals the object's; otherwise the principal axes are matched
+    to the nearest object axes so that the rotation stays small.
+    """
     solid = model.solid.copy()
     solid.density = model.density
-    moments = solid.principal_inertia_components
-    axes = np.array(solid.principal_inertia_vectors).T
+    tensor = np.asarray(solid.moment_inertia)
+    off = tensor - np.diag(np.diag(tensor))
+    if np.abs(off).max() <= 1e-3 * np.abs(tensor).max():
+        return np.asarray(solid.center_mass), np.zeros(3), np.diag(tensor).copy()
+    moments, vectors = np.linalg.eigh(tensor)
+    order = np.argmax(np.abs(vectors), axis=0)
+    if len(set(order)) < 3:
+        order = np.arange(3)
+    axes = np.zeros((3, 3))
+    principal = np.zeros(3)
+    axes[:, order] = vectors * np.sign(vectors[order, np.arange(3)])
+    principal[order] = moments
     if np.linalg.det(axes) < 0:
         axes[:, 2] *= -1
     rpy = Rotation.from_matrix(axes).as_euler("xyz")
-    return (f'    <inertial>\n      <origin xyz="{_fmt(solid.center_mass)}" rpy="{_fmt(rpy)}"/>\n'
+    return np.asarray(solid.center_mass), rpy, principal
+
+
+def inertial_xml(model: ObjectModel) -> str:
+    """URDF <inertial>: mass (kg), centre of mass, principal moments and their frame."""
+    com, rpy, moments = inertia_frame(model)
+    return (f'    <inertial>\n      <origin xyz="{_fmt(com)}" rpy="{_fmt(rpy)}"/>\n'
             f'      <mass value="{model.mass:.9g}"/>\n'
             f'      <inertia ixx="{moments[0]:.9g}" ixy="0" ixz="0" iyy="{moments[1]:.9g}" iyz="0"'
             f' izz="{moments[2]:.9g}"/>\n    </inertial>\n')
@@ -92,6 +100,8 @@ def write_object(model: ObjectModel, pieces: list[trimesh.Trimesh], directory: P
     directory.mkdir(parents=True, exist_ok=True)
     link = [f'<?xml version="1.0"?>\n<robot name="{name}">\n  <link name="base">\n',
             f'    <contact>\n      <lateral_friction value="{model.friction:.9g}"/>\n'
+            f'      <rolling_friction value="{ROLLING_FRICTION_M}"/>\n'
+            f'      <spinning_friction value="{ROLLING_FRICTION_M}"/>\n'
             '    </contact>\n', inertial_xml(model)]
     for i, part in enumerate(model.parts):
         file = f"visual_{i:02d}_{part.name}.obj"
@@ -110,38 +120,47 @@ def write_object(model: ObjectModel, pieces: list[trimesh.Trimesh], directory: P
     return urdf
 
 
-def _metadata(model: ObjectModel, category: str, index: int, seed: int, pieces: int) -> dict:
+def _metadata(model: ObjectModel, category: str, index: int, seed: int, method: str,
+              pieces: int) -> dict:
     return {"category": category, "index": index, "seed": seed, "version": LIBRARY_VERSION,
+            "collision_method": method,
             "mass_kg": model.mass, "volume_m3": float(model.solid.volume),
             "extents_m": [float(v) for v in model.extents], "density_kg_m3": model.density,
-            "concave": model.concave, "collision_pieces": pieces,
+            "collision_cells": model.cells, "collision_pieces": pieces,
             "parts": [{"name": p.name, "rgba": list(p.rgba)} for p in model.parts]}
 
 
-def instance_key(category: str, index: int, seed: int) -> str:
+def instance_key(category: str, index: int, seed: int, method: str = "grid") -> str:
     """Cache key: hash of what determines the instance's files."""
-    text = json.dumps([category, int(index), int(seed), LIBRARY_VERSION])
+    text = json.dumps([category, int(index), int(seed), LIBRARY_VERSION, method])
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def build_instance(category: str, index: int, seed: int,
-                   cache_dir: str | Path = DEFAULT_CACHE_DIR) -> ObjectSpec:
-    """Spec of instance ``index`` of ``category``, generating and caching its files if needed."""
+                   cache_dir: str | Path = DEFAULT_CACHE_DIR,
+                   collision: str = "grid") -> ObjectSpec:
+    """Spec of instance ``index`` of ``category``, generating and caching its files if needed.
+
+    collision: how concave objects are decomposed, "grid" (fast) or "coacd".
+    """
     rng = instance_rng(category, index, seed)
+    if collision not in METHODS:
+        raise ValueError(f"collision must be one of {METHODS}, got {collision!r}")
     root = Path(cache_dir).resolve()
-    final = root / f"{category}_{int(index):03d}_{instance_key(category, index, seed)}"
+    key = instance_key(category, index, seed, collision)
+    final = root / f"{category}_{int(index):03d}_{key}"
     spec = ObjectSpec(urdf=str(final / URDF_NAME), category=category,
                       instance_id=f"{category}_{int(index)}", scale=1.0, source="synthetic")
     if (final / URDF_NAME).is_file():
         return spec
     model = generate(category, rng)
-    pieces = collision_pieces(model, rng)
+    pieces = collision_pieces(model.solid, model.cells, collision, int(rng.integers(2**31 - 1)))
     root.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=root))
     try:
         tmp.chmod(0o755)
         write_object(model, pieces, tmp, spec.instance_id)
-        meta = _metadata(model, category, int(index), int(seed), len(pieces))
+        meta = _metadata(model, category, int(index), int(seed), collision, len(pieces))
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
         os.rename(tmp, final)
     except OSError:

@@ -26,11 +26,12 @@ Maker = Callable[[np.random.Generator], list[Part]]
 
 @dataclass(frozen=True)
 class Category:
-    """A category's generator and material: effective density (kg/m^3), concavity, friction."""
+    """A category's generator and material: effective density (kg/m^3), friction, and the
+    collision grid (cells along x, y, z) for concave objects, None for convex-hull collision."""
 
     name: str
     density: float
-    concave: bool
+    cells: tuple[int, int, int] | None
     friction: float
     make: Maker
 
@@ -38,10 +39,10 @@ class Category:
 REGISTRY: dict[str, Category] = {}
 
 
-def _category(name: str, density: float, concave: bool = False,
+def _category(name: str, density: float, cells: tuple[int, int, int] | None = None,
               friction: float = 0.6) -> Callable[[Maker], Maker]:
     def register(make: Maker) -> Maker:
-        REGISTRY[name] = Category(name, density, concave, friction, make)
+        REGISTRY[name] = Category(name, density, cells, friction, make)
         return make
     return register
 
@@ -51,8 +52,12 @@ def generate(name: str, rng: np.random.Generator) -> ObjectModel:
     if name not in REGISTRY:
         raise ValueError(f"unknown object category {name!r}; known: {sorted(REGISTRY)}")
     cat = REGISTRY[name]
-    return placed(name, cat.make(rng), cat.density, cat.concave, cat.friction)
+    return placed(name, cat.make(rng), cat.density, cat.cells, cat.friction)
 
+
+# Collision grid for hollow vessels: 4 x 4 columns keep a wall piece's chord within about 3 %
+# of the radius of the true wall, 3 layers keep the cavity open above the floor.
+VESSEL = (4, 4, 3)
 
 # Palettes (RGB in [0, 1]).
 METAL = ((0.75, 0.75, 0.78), (0.62, 0.63, 0.66), (0.82, 0.8, 0.74))
@@ -273,7 +278,7 @@ def _pear(rng):
                     np.ones(5) / 5, mode="valid")
     r[[0, -1]] = 0.0
     r[1] = max(r[1], 0.25 * low)
-    body = shapes.revolved(np.column_stack([r, z]))
+    body = shapes.flattened_bottom(shapes.revolved(np.column_stack([r, z])), 0.15 * low)
     skin = colour(rng, [(0.65, 0.78, 0.25), (0.85, 0.78, 0.3), (0.65, 0.45, 0.2)])
     parts = [Part("skin", body, skin)]
     if rng.random() < 0.5:
@@ -282,7 +287,7 @@ def _pear(rng):
     return parts
 
 
-@_category("banana", density=950, concave=True)
+@_category("banana", density=950, cells=(6, 2, 1))
 def _banana(rng):
     length = rng.uniform(0.15, 0.22)
     bend = rng.uniform(0.9, 1.5)
@@ -388,7 +393,7 @@ def _handle(radius: float, height: float, wall_x: float, z_mid: float, width: fl
     return shapes.tube(path, thickness, width, (0, 1, 0), sides=12)
 
 
-@_category("coffee_mug", density=2300, concave=True)
+@_category("coffee_mug", density=2300, cells=VESSEL)
 def _coffee_mug(rng):
     r = rng.uniform(0.036, 0.045)
     h = rng.uniform(0.08, 0.105)
@@ -425,7 +430,7 @@ def _dish(rng, radius: tuple, height: tuple, base: tuple, wall: tuple, power: fl
     return _vessel(outer, cavity), r, h
 
 
-@_category("bowl", density=2300, concave=True)
+@_category("bowl", density=2300, cells=VESSEL)
 def _bowl(rng):
     body, r, h = _dish(rng, (0.06, 0.09), (0.045, 0.08), (0.4, 0.55), (0.004, 0.006), 1.8)
     glaze = colour(rng, BRIGHT + PASTEL)
@@ -433,7 +438,7 @@ def _bowl(rng):
     return [Part("body", body, glaze), Part("rim", rim, colour(rng, BRIGHT + DARK))]
 
 
-@_category("plate", density=2300, concave=True)
+@_category("plate", density=2300, cells=(4, 4, 2))
 def _plate(rng):
     body, r, h = _dish(rng, (0.1, 0.135), (0.015, 0.028), (0.55, 0.7), (0.004, 0.005), 2.5)
     glaze = colour(rng, PASTEL + ((0.97, 0.97, 0.95),))
@@ -441,7 +446,7 @@ def _plate(rng):
     return [Part("body", body, glaze), Part("rim", rim, colour(rng, BRIGHT))]
 
 
-@_category("pitcher", density=1200, concave=True)
+@_category("pitcher", density=1200, cells=VESSEL)
 def _pitcher(rng):
     r = rng.uniform(0.05, 0.07)
     h = rng.uniform(0.15, 0.22)
@@ -466,7 +471,7 @@ def _pitcher(rng):
     return parts
 
 
-@_category("cap", density=300, concave=True, friction=0.9)
+@_category("cap", density=300, cells=VESSEL, friction=0.9)
 def _cap(rng):
     r = rng.uniform(0.085, 0.1)
     h = r * rng.uniform(0.65, 0.85)
@@ -978,7 +983,7 @@ def _toothbrush(rng):
             Part("bristles", bristles, colour(rng, [(0.95, 0.95, 0.95), (0.4, 0.7, 0.95)], 0.03))]
 
 
-@_category("scissors", density=3500, concave=True)
+@_category("scissors", density=3500, cells=(4, 3, 1))
 def _scissors(rng):
     blade_len = rng.uniform(0.06, 0.11)
     blade_w = rng.uniform(0.009, 0.013)
@@ -1005,7 +1010,7 @@ def _scissors(rng):
             Part("handles", handle, colour(rng, BRIGHT + DARK))]
 
 
-@_category("pliers", density=5000, concave=True)
+@_category("pliers", density=5000, cells=(4, 3, 1))
 def _pliers(rng):
     jaw = rng.uniform(0.035, 0.06)
     grip = rng.uniform(0.1, 0.14)

@@ -29,7 +29,7 @@ class ObjectModel:
     and the object rests stably on the plane z = 0 in this pose.
     solid: union of all parts, the body used for mass, inertia and collision.
     density: effective density of the enclosed solid, kg/m^3 (hollow goods count their contents).
-    concave: whether collision needs a convex decomposition rather than the convex hull.
+    cells: collision grid (cells along x, y, z) for a concave object, None for its convex hull.
     friction: lateral friction coefficient of the surface material.
     """
 
@@ -37,7 +37,7 @@ class ObjectModel:
     parts: tuple[Part, ...]
     solid: trimesh.Trimesh
     density: float
-    concave: bool
+    cells: tuple[int, int, int] | None
     friction: float
 
     @property
@@ -76,8 +76,8 @@ def resting_rotation(solid: trimesh.Trimesh) -> np.ndarray:
     return trimesh.geometry.align_vectors(best, down)
 
 
-def placed(category: str, parts: list[Part], density: float, concave: bool,
-           friction: float) -> ObjectModel:
+def placed(category: str, parts: list[Part], density: float,
+           cells: tuple[int, int, int] | None, friction: float) -> ObjectModel:
     """Model turned onto its nearest stable resting facet, bounding-box bottom centre at origin."""
     solid = shapes.union([p.mesh for p in parts])
     turn = resting_rotation(solid)
@@ -92,8 +92,7 @@ def placed(category: str, parts: list[Part], density: float, concave: bool,
         mesh.apply_transform(turn)
         mesh.apply_translation(offset)
         moved.append(Part(p.name, mesh, p.rgba))
-    return ObjectModel(category, tuple(moved), solid, float(density), bool(concave),
-                       float(friction))
+    return ObjectModel(category, tuple(moved), solid, float(density), cells, float(friction))
 
 
 def colour(rng: np.random.Generator, palette: list[tuple[float, float, float]],
