@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 DEPTH_LEVELS = 1 << 24
+ROUNDING_LEVELS = 1 << 8
 
 
 @dataclass(frozen=True)
@@ -126,8 +127,9 @@ class ZBuffer:
         """Add views first_view.. of (4, N) homogeneous object points via pixel_affine rows.
 
         A point lands in bin (floor(x / s + k/2), floor(y / s + k/2)), s = side_m / k, when it is
-        inside the plane and its nearness lies in (0, 1] (to within 1 / DEPTH_LEVELS); any
-        other point gets key 0, which never wins a bin.
+        inside the plane and its nearness lies in (0, 1]; float32 rounding is absorbed by
+        letting nearness exceed 1 by up to ROUNDING_LEVELS / DEPTH_LEVELS (then counted as 1).
+        Any other point gets key 0, which never wins a bin.
         """
         k = self.resolution
         n_chunk = affine.shape[0] // 3
@@ -137,7 +139,8 @@ class ZBuffer:
         level = pixel[:, 2].astype(np.int32)
         inside = (col - k).view(np.uint32) < k
         inside &= (row - k).view(np.uint32) < k
-        inside &= (level - 1).view(np.uint32) < DEPTH_LEVELS
+        inside &= (level - 1).view(np.uint32) < DEPTH_LEVELS + ROUNDING_LEVELS
+        np.minimum(level, DEPTH_LEVELS, out=level)
         first_bin = (first_view + np.arange(n_chunk, dtype=np.int32)) * (k * k) - (k * k + k)
         row *= k
         row += col
