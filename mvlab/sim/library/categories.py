@@ -507,7 +507,7 @@ def _labelled(rng, body: trimesh.Trimesh, base, lo: float, hi: float,
         mid = rng.uniform(lo, hi)
         width = rng.uniform(0.1, 0.25) * (hi - lo)
         parts.append(Part("stripe", shapes.band(body, (0, 0, 1), mid - width / 2,
-                                                min(mid + width / 2, hi), grow=0.008),
+                                                min(mid + width / 2, hi), gap=0.0008),
                           colour(rng, BRIGHT)))
     return parts
 
@@ -735,7 +735,8 @@ def _slab_parts(rng, extents: tuple, radius: float, base, bands: int, axis: int)
     for k in range(bands):
         lo = rng.uniform(-half, 0.6 * half)
         hi = min(lo + rng.uniform(0.1, 0.4) * extents[axis], half + 0.001)
-        parts.append(Part(f"band_{k}", shapes.band(body, direction, lo, hi, grow=0.003 * (k + 1)),
+        parts.append(Part(f"band_{k}", shapes.band(body, direction, lo, hi, grow=0.003 * (k + 1),
+                                                       gap=0.0004 * (k + 1)),
                           colour(rng, BRIGHT + PASTEL)))
     return parts
 
