@@ -48,6 +48,12 @@ def test_open_ended_records_reproduce_summary_and_are_deterministic(tmp_path, ca
     for i, row in enumerate(summary["experiments"]):
         for key in ("qci", "alc", "aic", "gca", "apa", "stop_reason"):
             assert replayed[i][key] == pytest.approx(row[key]), key
+    from analysis.open_ended_table import table
+    from analysis.recordings import open_ended_runs
+
+    row = table(open_ended_runs([tmp_path / "a"])).iloc[0]
+    assert row["experiments"] == 2
+    assert row["#QCI"].startswith(f"{sum(e['qci'] for e in summary['experiments']) / 2:.1f}")
     again = mvlab(tmp_path / "b", cache, *args)
     assert again["experiments"] == summary["experiments"]
     assert interaction_payloads(tmp_path / "a" / "session.mcap") == interaction_payloads(
