@@ -72,7 +72,7 @@ def test_axes_point_to_the_majority_side(rng):
     frame = local_reference_frame(points)
     local = frame.to_object(points)
     assert abs(frame.axes[0, 0]) > 0.95
-    lead = (np.count_nonzero(local > 0, axis=0) - np.count_nonzero(local < 0, axis=0)) / 6000
+    lead = np.sum(np.sign(local) * local**2, axis=0) / np.sum(local**2, axis=0)
     assert lead[0] > 0.05
     assert np.linalg.det(frame.axes) == pytest.approx(1.0)
     np.testing.assert_allclose(frame.to_world(frame.to_object([[1.0, 2.0, 3.0]])), [[1, 2, 3]])

@@ -2,8 +2,9 @@
 
 X, Y, Z are the eigenvectors of the normalised covariance in descending eigenvalue order, with
 Z = X x Y. Eigenvector signs are arbitrary, so, as in the GOOD descriptor, each axis is turned
-towards the side holding the majority of points; where that majority is within a margin (a
-near-symmetric spread, where sensor noise could flip it) the sign of the third moment decides.
+towards the side holding the majority of points (weighted by squared distance from the centroid);
+where that majority is within a margin (a near-symmetric spread, where sensor noise could flip
+it) the sign of the third moment decides.
 The two most decisive axes keep their signs and the least decisive one follows from Z = X x Y, so
 an object symmetric about one axis (a cylinder seen from one side) still gets the same frame in
 any pose. Only for shapes without two decisive axes does a tie-break apply, and those are
@@ -21,7 +22,6 @@ from mvlab.views.cloud import DegenerateCloudError, finite_cloud
 POINT_SPREAD_M = 1e-9
 LINE_SPREAD_RATIO = 1e-6
 SIGN_MARGIN = 0.05
-ROUND_OFF_RATIO = 1e-9
 
 
 @dataclass(frozen=True)
@@ -62,10 +62,10 @@ class ObjectFrame:
 def local_reference_frame(points: np.ndarray, sign_margin: float = SIGN_MARGIN) -> ObjectFrame:
     """Object frame of an (N, 3) world cloud in metres; NaN/inf rows are ignored.
 
-    `sign_margin` is the lead, as a fraction of all points, one side of an axis needs over the
-    other for the point majority to fix that axis' sign. Raises CloudError for empty or tiny
-    clouds and DegenerateCloudError when the points lie on a line or at one point; a planar
-    cloud gets a stable frame (Z is its normal).
+    `sign_margin` is the lead, as a fraction of the squared-distance-weighted points, one side
+    of an axis needs over the other for the majority to fix that axis' sign. Raises CloudError
+    for empty or tiny clouds and DegenerateCloudError when the points lie on a line or at one
+    point; a planar cloud gets a stable frame (Z is its normal).
     """
     pts, _ = finite_cloud(points)
     return frame_and_local_points(pts, sign_margin)[0]
@@ -112,25 +112,21 @@ def _canonical_signs(vectors: np.ndarray) -> np.ndarray:
 def _disambiguated_signs(axes: np.ndarray, coords_t: np.ndarray, margin: float) -> np.ndarray:
     """Signs (3,) for the orthonormal columns of `axes` making the frame right-handed.
 
-    coords_t: (3, N) points along those axes. An axis is decided by its point majority where that
-    leads by more than `margin`, else by its normalised third moment where that exceeds `margin`;
-    an axis without spread (a plate's normal) is never decided. Coordinates within round-off of
-    zero count for neither side. The least decisive axis takes the sign that makes the frame
-    right-handed.
+    coords_t: (3, N) points along those axes. An axis is decided by its point majority, each
+    point weighted by its squared distance from the centroid plane (so the many points close to
+    it, which a slight tilt moves across, do not decide) where that leads by more than `margin`,
+    else by its normalised third moment where that exceeds `margin`; an axis without spread (a
+    plate's normal) is never decided. The least decisive axis takes the sign that makes the
+    frame right-handed.
     """
     n_points = coords_t.shape[1]
     second = np.einsum("an,an->a", coords_t, coords_t) / n_points
-    spread = np.sqrt(second)
-    zero = ROUND_OFF_RATIO * spread[0]
-    majority = (
-        np.count_nonzero(coords_t > zero, axis=1) - np.count_nonzero(coords_t < -zero, axis=1)
-    ) / n_points
-    flat = spread < LINE_SPREAD_RATIO * spread[0]
-    skew = np.einsum("an,an,an->a", coords_t, coords_t, coords_t) / n_points
-    skew = np.where(flat, 0.0, skew / np.where(flat, 1.0, second) ** 1.5)
-    majority = np.where(flat, 0.0, majority)
-    by_majority = np.abs(majority) > margin
-    by_skew = ~by_majority & (np.abs(skew) > margin)
+    flat = np.sqrt(second) < LINE_SPREAD_RATIO * np.sqrt(second[0])
+    safe_second = np.where(flat, 1.0, second)
+    majority = np.einsum("an,an->a", coords_t, np.abs(coords_t)) / n_points / safe_second
+    skew = np.einsum("an,an,an->a", coords_t, coords_t, coords_t) / n_points / safe_second**1.5
+    by_majority = ~flat & (np.abs(majority) > margin)
+    by_skew = ~flat & ~by_majority & (np.abs(skew) > margin)
     statistic = np.where(by_majority, majority, np.where(by_skew, skew, 1.0))
     signs = np.where(statistic < 0.0, -1.0, 1.0)
     rank = 2 * by_majority + by_skew.astype(int)
