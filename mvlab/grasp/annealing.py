@@ -5,11 +5,15 @@ The grasp point stays where it was sampled; each candidate runs its own Markov c
 candidate per iteration. Iteration i (of n) has temperature T_i = T_0 (T_end / T_0)^(i / (n - 1))
 (geometric cooling) and proposes phi' = phi + N(0, a_i^2) (wrapped to [-pi/2, pi/2): a parallel
 gripper is symmetric under phi -> phi + pi) and w' = clip(w + N(0, b_i^2), w_min, stroke), the
-steps a_i, b_i shrinking as sqrt(T_i / T_0). Metropolis acceptance: always when the fitness does
-not drop, otherwise with probability exp((f' - f) / T_i). The chains optimise the fitness of
-valid states and, for invalid ones, minus the share of the object's points the gripper would
-collide with (so a chain that starts in collision is pushed out of it). The best valid state a
-chain visits is its result (its starting state when it finds none).
+steps a_i, b_i shrinking as sqrt(T_i / T_0). With probability ``angle_jump_probability`` the
+angle is instead drawn uniformly: on a box, grasps across either side are separated by
+colliding angles, and local steps alone often leave a chain on the side it started at.
+
+Metropolis acceptance: always when the score does not drop, otherwise with probability
+exp((score' - score) / T_i). The score is the fitness of valid states and, for invalid ones,
+minus how far the opening falls short of the clearance opening, as a share of the stroke (so a
+chain that starts in collision is pushed to open up or to turn towards a narrower side). The
+best-scoring state a chain visits is its result.
 """
 
 from __future__ import annotations
@@ -32,11 +36,12 @@ class AnnealingSettings:
     """Cooling schedule (fitness units), proposal steps (radians, metres), the fitness used."""
 
     iterations: int = 150
-    start_temperature: float = 0.05
+    start_temperature: float = 0.02
     end_temperature: float = 0.001
-    angle_step_rad: float = 0.35
+    angle_step_rad: float = 0.6
     width_step_m: float = 0.01
     min_width_m: float = 0.005
+    angle_jump_probability: float = 0.2
     fitness: FitnessSettings = field(default_factory=FitnessSettings)
 
     def __post_init__(self) -> None:
@@ -49,6 +54,9 @@ class AnnealingSettings:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"AnnealingSettings.{name} must be > 0, got {value}")
+        if not 0 <= self.angle_jump_probability <= 1:
+            raise ValueError("AnnealingSettings.angle_jump_probability must be in [0, 1], "
+                             f"got {self.angle_jump_probability}")
 
     def temperatures(self) -> np.ndarray:
         """(iterations,) temperature of each iteration."""
@@ -96,15 +104,17 @@ def anneal(candidates: CandidateSet, phi0: np.ndarray, width0_m: np.ndarray,
                     candidates.stroke_m)
     terms = candidates.evaluate(phi, width)
     initial = terms.fitness
-    score = _score(terms, candidates.n_points)
+    score = _score(terms, width, candidates.stroke_m)
     best_phi, best_width, best_score = phi.copy(), width.copy(), score.copy()
     steps = np.array([settings.angle_step_rad, settings.width_step_m])
     for temperature in settings.temperatures():
         scale = steps * np.sqrt(temperature / settings.start_temperature)
-        jump = rng.normal(size=(candidates.count, 2)) * scale
-        new_phi = wrap_angle(phi + jump[:, 0])
-        new_width = np.clip(width + jump[:, 1], settings.min_width_m, candidates.stroke_m)
-        new_score = _score(candidates.evaluate(new_phi, new_width), candidates.n_points)
+        step = rng.normal(size=(candidates.count, 2)) * scale
+        new_phi = wrap_angle(phi + step[:, 0])
+        leap = rng.random(candidates.count) < settings.angle_jump_probability
+        new_phi[leap] = rng.uniform(-np.pi / 2, np.pi / 2, size=int(leap.sum()))
+        new_width = np.clip(width + step[:, 1], settings.min_width_m, candidates.stroke_m)
+        new_score = _score(candidates.evaluate(new_phi, new_width), new_width, candidates.stroke_m)
         gain = new_score - score
         accept = (gain >= 0) | (rng.random(candidates.count) < np.exp(np.minimum(gain, 0)
                                                                        / temperature))
@@ -118,9 +128,10 @@ def anneal(candidates: CandidateSet, phi0: np.ndarray, width0_m: np.ndarray,
                       terms=candidates.evaluate(best_phi, best_width), initial_fitness=initial)
 
 
-def _score(terms: FitnessTerms, n_points: int) -> np.ndarray:
-    """What the chains maximise: fitness when valid, else minus the colliding share."""
-    return np.where(terms.valid, terms.fitness, -terms.colliding / n_points)
+def _score(terms: FitnessTerms, width_m: np.ndarray, stroke_m: float) -> np.ndarray:
+    """What the chains maximise: fitness when valid, else minus the opening's shortfall."""
+    shortfall = np.maximum(terms.clearance_m - width_m, 0.0) / stroke_m
+    return np.where(terms.valid, terms.fitness, -shortfall)
 
 
 def refine(candidate: GraspCandidate, cloud_cam: np.ndarray, normals: np.ndarray,

@@ -19,12 +19,13 @@ With s, t, z a point's grasp-frame coordinates along the closing axis, the pad a
 The fitness terms, each in [0, 1]:
 
 - coverage: points between the fingers / all object points (paper criterion i);
-- stability: the antipodal score sqrt(a_minus * a_plus), a_side being the mean of |n . x_grasp|
-  (unit normals n, x_grasp the closing axis) over the points between the fingers on that jaw's
-  side of the grasp point (s <= 0 or s > 0); 0 when a side has none (paper criterion ii: finger
-  normals against the normals of the points between the fingers). Means over thin bands at the
-  outermost points instead reward tilted, corner-only contacts on boxes, because tilting drops
-  the top face's edge (normals across the closing axis) out of the band;
+- stability: the antipodal score sqrt(a_minus * a_plus), a_side being the share of the points
+  between the fingers on that jaw's side of the grasp point (s <= 0 or s > 0) whose normal n
+  lies in the friction cone about the closing axis x_grasp, |n . x_grasp| >= 1 / sqrt(1 + mu^2);
+  0 when a side has none (paper criterion ii: finger normals against the normals of the points
+  between the fingers). Means of |n . x_grasp| instead score 45-degree corner pinches (which
+  slip) above face grasps; means over thin bands at the outermost points reward tilted,
+  corner-only contacts on boxes, because tilting drops the top face's edge out of the band;
 - centre: 1 - |(x, y)| / (view_side/2), clipped at 0 (paper criterion iii);
 - width economy: 1 - w / stroke (prefers the narrowest opening that clears the object).
 
@@ -71,7 +72,9 @@ class FitnessSettings:
     """Weights of the fitness terms and the region sizes (metres) they are measured with.
 
     view_side_m must be the grasp view's plane side (pixel size x k); the centre term is
-    normalised by half of it. voxel_m: before evaluation the cloud is thinned to its first point
+    normalised by half of it. friction_coefficient: mu of the pads on the object, whose cone
+    decides which normals count as antipodal (0.5 is conservative against the simulated
+    pads' 1.0). voxel_m: before evaluation the cloud is thinned to its first point
     in each cube of this side (None keeps every point), so that the cost and the terms depend on
     the surface rather than on the camera's sampling density.
     """
@@ -85,6 +88,7 @@ class FitnessSettings:
     view_side_m: float = GRASP_VIEW_SIDE_M
     max_colliding_points: int = 0
     voxel_m: float | None = 0.004
+    friction_coefficient: float = 0.5
 
     def __post_init__(self) -> None:
         weights = ("coverage_weight", "stability_weight", "centre_weight", "width_weight")
@@ -95,10 +99,10 @@ class FitnessSettings:
                                  f"got {value}")
         if self.weight_sum <= 0:
             raise ValueError("FitnessSettings: at least one weight must be > 0")
-        for name in ("surface_radius_m", "view_side_m"):
+        for name in ("surface_radius_m", "view_side_m", "friction_coefficient"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"FitnessSettings.{name} must be > 0 metres, got {value}")
+                raise ValueError(f"FitnessSettings.{name} must be > 0, got {value}")
         if not np.isfinite(self.grasp_depth_offset_m):
             raise ValueError("FitnessSettings.grasp_depth_offset_m must be finite metres, "
                              f"got {self.grasp_depth_offset_m}")
@@ -108,6 +112,11 @@ class FitnessSettings:
         if self.max_colliding_points < 0:
             raise ValueError("FitnessSettings.max_colliding_points must be >= 0, "
                              f"got {self.max_colliding_points}")
+
+    @property
+    def friction_cone_cos(self) -> float:
+        """Cosine of the friction cone's half-angle, atan(mu)."""
+        return float(1.0 / np.hypot(1.0, self.friction_coefficient))
 
     @property
     def weight_sum(self) -> float:
@@ -153,7 +162,9 @@ def estimate_normals(points: np.ndarray, k: int = 16,
 class FitnessTerms:
     """Per-candidate fitness terms (C,) (see the module docstring for their definitions).
 
-    colliding: number of object points in the jaws' or palm's volume; valid: the candidate is
+    colliding: number of object points in the jaws' or palm's volume; clearance_m: the opening
+    that clears every point in the pad strip not beyond the fingertips (2 max |s|; for a
+    convex object the least opening free of jaw collisions); valid: the candidate is
     executable; fitness: the normalised weighted sum, 0 where not valid.
     """
 
@@ -162,6 +173,7 @@ class FitnessTerms:
     centre: np.ndarray
     width: np.ndarray
     colliding: np.ndarray
+    clearance_m: np.ndarray
     valid: np.ndarray
     fitness: np.ndarray
 
@@ -234,12 +246,14 @@ class CandidateSet:
 
         alignment = self.local_nx * cos
         alignment += self.local_ny * sin
-        np.abs(alignment, out=alignment)
+        in_cone = np.abs(alignment) >= self.settings.friction_cone_cos
         plus = between & (s > 0)
         n_between, n_plus = _row_counts(between), _row_counts(plus)
-        sum_between, sum_plus = _masked_sum(alignment, between), _masked_sum(alignment, plus)
-        stability = np.sqrt(np.clip(_mean(sum_plus, n_plus), 0.0, 1.0)
-                            * np.clip(_mean(sum_between - sum_plus, n_between - n_plus), 0.0, 1.0))
+        n_held = _row_counts(between & in_cone)
+        n_held_plus = _row_counts(plus & in_cone)
+        stability = np.sqrt(_mean(n_held_plus, n_plus)
+                            * _mean(n_held - n_held_plus, n_between - n_plus))
+        clearance = 2 * (abs_s * in_strip).max(axis=1).astype(np.float64)
         coverage = n_between / self.n_points
         width_term = np.clip(1.0 - width / self.stroke_m, 0.0, 1.0)
         valid = (self.has_surface & (width > 0) & (width <= self.stroke_m)
@@ -249,7 +263,8 @@ class CandidateSet:
                  + st.centre_weight * self.centre_term + st.width_weight * width_term)
         fitness = np.where(valid, total / st.weight_sum, 0.0)
         return FitnessTerms(coverage=coverage, stability=stability, centre=self.centre_term,
-                            width=width_term, colliding=colliding, valid=valid, fitness=fitness)
+                            width=width_term, colliding=colliding, clearance_m=clearance,
+                            valid=valid, fitness=fitness)
 
     def _palm_hits(self, phi: np.ndarray) -> np.ndarray:
         """(C,) object points in front of the palm (few: those nearer the camera than its face)."""
@@ -263,11 +278,6 @@ class CandidateSet:
 def _rows(values: np.ndarray, width: int) -> np.ndarray:
     """(C,) values repeated into contiguous float32 rows (C, width)."""
     return np.repeat(np.asarray(values, dtype=np.float32), width).reshape(-1, width)
-
-
-def _masked_sum(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(C,) row sums of values (C, M) over mask (C, M)."""
-    return (values * mask).sum(axis=1, dtype=np.float64)
 
 
 def _mean(total: np.ndarray, count: np.ndarray) -> np.ndarray:
