@@ -221,9 +221,10 @@ def test_synthesized_grasps_sit_on_the_object_and_close_across_it(box):
         np.testing.assert_allclose(g.grasp_point_cam[:2],
                                    pixel_centres_m([[g.grasp.u, g.grasp.v]], PIXEL_M, VIEW_K)[0])
         assert g.grasp_point_cam[2] == pytest.approx(TOP_Z)
-    best = grasps[:10]
-    assert all(abs(wrap_angle(g.grasp.angle)) < 0.25 for g in best)
-    assert all(0.04 < g.width_m < 0.06 for g in best)
+    for g in grasps[:10]:
+        assert abs(wrap_angle(g.grasp.angle)) < 0.25
+        # Just wider than the box seen from the grasp point: 2 (2 cm + |x|), plus a little.
+        assert 0.04 < g.width_m < 2 * (0.02 + abs(g.grasp_point_cam[0])) + 0.012
 
 
 def test_pixel_convention_matches_the_views():
@@ -263,6 +264,8 @@ def test_settings_errors_name_the_setting(box):
         AnnealingSettings(iterations=0)
     with pytest.raises(ValueError, match="view_side_m"):
         synthesize_grasps(points, 0.3 / VIEW_K, VIEW_K, GEOMETRY, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="points_cam must have shape"):
+        synthesize_grasps(points[:, :2], PIXEL_M, VIEW_K, GEOMETRY, np.random.default_rng(0))
     wide = replace(AnnealingSettings(), fitness=FitnessSettings(view_side_m=0.3))
     assert synthesize_grasps(points, 0.3 / VIEW_K, VIEW_K, GEOMETRY, np.random.default_rng(0),
                              n_candidates=4, settings=wide)

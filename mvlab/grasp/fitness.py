@@ -124,7 +124,8 @@ class FitnessSettings:
             self.width_weight
 
 
-def _as_cloud(points: np.ndarray, name: str) -> np.ndarray:
+def as_cloud(points: np.ndarray, name: str) -> np.ndarray:
+    """points as a float (N, 3) array of finite metres; ValueError naming `name` otherwise."""
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"{name} must have shape (N, 3), got {pts.shape}")
@@ -141,7 +142,7 @@ def estimate_normals(points: np.ndarray, k: int = 16,
     camera's +Z in the points' frame) each normal is flipped to face the viewer (n . d <= 0);
     without it the sign is arbitrary.
     """
-    pts = _as_cloud(points, "points")
+    pts = as_cloud(points, "points")
     if not 3 <= k <= len(pts):
         raise ValueError(f"estimate_normals: k must be in [3, N={len(pts)}], got {k}")
     _, neighbours = cKDTree(pts).query(pts, k=k)
@@ -332,12 +333,13 @@ def prepare_candidates(points: np.ndarray, normals: np.ndarray, centres_xy: np.n
                        settings: FitnessSettings | None = None) -> CandidateSet:
     """Grasp points (C, 2) (camera x, y metres) on a cloud (N, 3) with unit normals (N, 3).
 
-    Finds each candidate's grasp depth and the points that matter to it (vectorised over a
-    (C, N) distance table, so meant for tens to hundreds of candidates on a few thousand points).
+    Finds each candidate's grasp depth (on the full cloud) and the thinned points that matter
+    to it (vectorised over a (C, N) distance table: meant for tens to hundreds of candidates on
+    a few thousand points).
     """
     settings = settings or FitnessSettings()
-    pts = _as_cloud(points, "points")
-    nrm = _as_cloud(normals, "normals")
+    pts = as_cloud(points, "points")
+    nrm = as_cloud(normals, "normals")
     if len(nrm) != len(pts):
         raise ValueError(f"normals must match points: {len(nrm)} vs {len(pts)}")
     if len(pts) == 0:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mvlab.grasp.annealing import AnnealingSettings, anneal
-from mvlab.grasp.fitness import FingerGeometry, estimate_normals, prepare_candidates
+from mvlab.grasp.fitness import FingerGeometry, as_cloud, estimate_normals, prepare_candidates
 from mvlab.grasp.representation import Grasp2D
 
 CAMERA_VIEW_DIRECTION = np.array([0.0, 0.0, 1.0])
@@ -49,7 +49,7 @@ def _check_view(pixel_size_m: float, k: int) -> None:
 def object_pixels(points_cam: np.ndarray, pixel_size_m: float, k: int) -> np.ndarray:
     """Distinct (u, v) pixels (P, 2), ints, that camera-frame points (N, 3) fall in, in the view."""
     _check_view(pixel_size_m, k)
-    pts = np.asarray(points_cam, dtype=np.float64)
+    pts = as_cloud(points_cam, "points_cam")
     uv = np.floor(pts[:, :2] / pixel_size_m + k / 2).astype(np.int64)
     inside = np.all((uv >= 0) & (uv < k), axis=1)
     return np.unique(uv[inside], axis=0)
@@ -81,7 +81,7 @@ def synthesize_grasps(points_cam: np.ndarray, pixel_size_m: float, k: int,
                          f"differs from the view's side pixel_size_m * k ({side} m)")
     if n_candidates < 1:
         raise ValueError(f"n_candidates must be >= 1, got {n_candidates}")
-    points = np.asarray(points_cam, dtype=np.float64)
+    points = as_cloud(points_cam, "points_cam")
     if normals is None:
         normals = estimate_normals(points, min(normal_neighbours, len(points)),
                                    CAMERA_VIEW_DIRECTION)
