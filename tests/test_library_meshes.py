@@ -59,7 +59,7 @@ def test_same_seed_same_model_other_seed_other_model():
 
 def test_fine_grained_neighbours_overlap_in_size():
     def sizes(category):
-        return np.array([generate_model(category, i, 0).extents.max() for i in range(6)])
+        return np.array([generate_model(category, i, 0).extents.max() for i in range(12)])
 
     for small, large in [("lime", "lemon"), ("peach", "orange"), ("food_box", "cereal_box"),
                          ("marker", "glue_stick")]:
