@@ -36,6 +36,7 @@ candidate is valid when a surface lies within Delta, w is in (0, stroke], at mos
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -116,7 +117,7 @@ class FitnessSettings:
     @property
     def friction_cone_cos(self) -> float:
         """Cosine of the friction cone's half-angle, atan(mu)."""
-        return float(1.0 / np.hypot(1.0, self.friction_coefficient))
+        return 1.0 / math.hypot(1.0, self.friction_coefficient)
 
     @property
     def weight_sum(self) -> float:
@@ -186,12 +187,14 @@ class CandidateSet:
     The (thinned) points that can fall between the fingers or in a jaw (near enough in the image
     plane and not beyond the fingertips) are stored per candidate relative to its grasp point,
     padded to a common length with far-away entries; so are the points in front of the palm.
-    strip_threshold is r^2 - (pad width / 2)^2 per stored point (+inf for padding). Build it
+    strip_threshold is r^2 - (pad width / 2)^2 per stored point (+inf for padding);
+    has_surface (C,) whether any point lies within Delta of the grasp point. Build it
     with ``prepare_candidates``; ``evaluate`` then costs only the orientation-dependent work.
     """
 
     centres: np.ndarray
     grasp_depth: np.ndarray
+    has_surface: np.ndarray
     local_x: np.ndarray
     local_y: np.ndarray
     strip_threshold: np.ndarray
@@ -209,11 +212,6 @@ class CandidateSet:
     @property
     def count(self) -> int:
         return len(self.centres)
-
-    @property
-    def has_surface(self) -> np.ndarray:
-        """(C,) whether any point lies within Delta of the grasp point."""
-        return np.isfinite(self.grasp_depth)
 
     @property
     def grasp_points(self) -> np.ndarray:
@@ -256,7 +254,7 @@ class CandidateSet:
                             * _mean(n_held - n_held_plus, n_between - n_plus))
         clearance = 2 * (abs_s * in_strip).max(axis=1).astype(np.float64)
         coverage = n_between / self.n_points
-        width_term = np.clip(1.0 - width / self.stroke_m, 0.0, 1.0)
+        width_term = np.maximum(1.0 - width / self.stroke_m, 0.0)
         valid = (self.has_surface & (width > 0) & (width <= self.stroke_m)
                  & (colliding <= self.settings.max_colliding_points) & (n_between > 0))
         st = self.settings
@@ -270,6 +268,8 @@ class CandidateSet:
     def _palm_hits(self, phi: np.ndarray) -> np.ndarray:
         """(C,) object points in front of the palm (few: those nearer the camera than its face)."""
         x, y = self.palm_xy
+        if not np.any(x < _FAR_M):
+            return np.zeros(self.count, dtype=np.int64)
         cos, sin = np.cos(phi)[:, None], np.sin(phi)[:, None]
         hits = (np.abs(x * cos + y * sin) <= self.half_palm_m[0]) & \
             (np.abs(y * cos - x * sin) <= self.half_palm_m[1])
@@ -374,8 +374,8 @@ def prepare_candidates(points: np.ndarray, normals: np.ndarray, centres_xy: np.n
     centre_term = np.clip(1.0 - np.linalg.norm(centres, axis=1) / (settings.view_side_m / 2),
                           0.0, 1.0)
     return CandidateSet(
-        centres=centres, grasp_depth=grasp_depth, local_x=local_x, local_y=local_y,
-        strip_threshold=strip_threshold,
+        centres=centres, grasp_depth=grasp_depth, has_surface=np.isfinite(grasp_depth),
+        local_x=local_x, local_y=local_y, strip_threshold=strip_threshold,
         local_nx=nrm[order, 0].astype(np.float32), local_ny=nrm[order, 1].astype(np.float32),
         in_pad_band=keep & np.take_along_axis(band, order, axis=1),
         palm_xy=_local_xy(pts, centres, palm_order, palm_keep), n_points=len(pts),
