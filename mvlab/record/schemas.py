@@ -24,6 +24,10 @@ topic                  schema                      content
 /interaction           mvlab.Interaction           teach / ask / correct event of the
                                                    open-ended learning protocol
 /grasp/attempt         mvlab.GraspAttempt          one grasp attempt and its outcome
+/grasp/view            foxglove.RawImage           grasp view an attempt came from: normalised
+                                                   depth ``32FC1`` (0 empty, nearer larger);
+                                                   frame_id = the attempts' view.key, logged at
+                                                   their log_time
 /scene                 mvlab.SceneSpec             scene specification (enough to rebuild it)
 /episode               mvlab.Episode               episode start / end / summary
 =====================  ==========================  ==============================================
@@ -82,6 +86,7 @@ OBJECT_CLOUD_TOPIC = "/objects/cloud"
 OBJECT_INFO_TOPIC = "/objects/info"
 INTERACTION_TOPIC = "/interaction"
 GRASP_ATTEMPT_TOPIC = "/grasp/attempt"
+GRASP_VIEW_TOPIC = "/grasp/view"
 SCENE_TOPIC = "/scene"
 EPISODE_TOPIC = "/episode"
 

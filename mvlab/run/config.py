@@ -148,11 +148,70 @@ class OfflineCVTask:
     alpha: float = 1.0
 
 
+@dataclass
+class GraspDataTask:
+    """Grasp labels verified in simulation, in resumable shards (paper V-A; see the task module).
+
+    object_sets: training objects (synthetic library, random_urdfs, URDF directories; never the
+    evaluation YCB set); scene_weights: chance of each scene kind; crowded_objects: [min, max]
+    objects of packed and pile scenes; max_approach_up: views whose approach (camera +Z) has a
+    world z above this are skipped; skip_blocked: labels whose gripper at the grasp pose touches
+    the table or another object are not executed. shards x episodes_per_shard episodes in all;
+    this process fills shards [shard_start, shard_stop) (None: to the end).
+    """
+
+    name: str = "grasp_data"
+    object_sets: list[str] = field(default_factory=lambda: ["synthetic", "random_urdfs"])
+    scene_weights: dict[str, float] = field(
+        default_factory=lambda: {"isolated": 0.5, "packed": 0.25, "pile": 0.25})
+    isolated_objects: int = 1
+    crowded_objects: list[int] = field(default_factory=lambda: [4, 6])
+    scene_redraws: int = 5
+    candidates_per_view: int = 32
+    executed_per_view: int = 4
+    annealing_iterations: int = 150
+    max_approach_up: float = 0.2
+    skip_blocked: bool = True
+    episodes_per_shard: int = 10
+    shards: int = 100
+    shard_start: int = 0
+    shard_stop: int | None = None
+    progress: bool = True
+
+
+@dataclass
+class TrainGraspTask:
+    """Train the grasp autoencoder on a recorded grasp dataset (paper V-B).
+
+    data: a grasp_data settings hash under <cache_dir>/grasp_data, a shard directory or one
+    shard file; empty: the default grasp_data settings of this run's views, dataset and seed.
+    min_positives: views with fewer successful grasps are left out. jaw_px / max_width_px: the
+    rectangle jaw size and the width W = 1 stands for (pixels); None: as recorded / the gripper
+    stroke. output: also write the checkpoint there.
+    """
+
+    name: str = "train_grasp"
+    data: str = ""
+    epochs: int = 50
+    batch_size: int = 16
+    learning_rate: float = 1e-3
+    reconstruction_weight: float = 1.0
+    val_fraction: float = 0.2
+    augment: bool = True
+    min_positives: int = 1
+    jaw_px: float | None = None
+    max_width_px: float | None = None
+    output: str | None = None
+    progress: bool = True
+
+
 TASKS: dict[str, type] = {
     "scene_capture": SceneCaptureTask,
     "make_dataset": MakeDatasetTask,
     "open_ended": OpenEndedTask,
     "offline_cv": OfflineCVTask,
+    "grasp_data": GraspDataTask,
+    "train_grasp": TrainGraspTask,
 }
 
 

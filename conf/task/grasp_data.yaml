@@ -1,0 +1,3 @@
+defaults:
+  - /schema/task@_here_: grasp_data
+  - _self_

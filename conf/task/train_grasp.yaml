@@ -1,0 +1,3 @@
+defaults:
+  - /schema/task@_here_: train_grasp
+  - _self_

@@ -1,0 +1,207 @@
+"""Grasp labels verified in simulation, written as resumable shards of episodes (paper V-A).
+
+Shard i holds episodes [i * n, (i + 1) * n) (n = task.episodes_per_shard) and is written to
+``<cache_dir>/grasp_data/<settings-hash>/shard-NNNNN.mcap`` under a temporary name, renamed
+when complete. Episode e depends only on (seed, e) and the settings, so an interrupted run
+resumes by skipping the shards that exist, and processes given disjoint
+[task.shard_start, task.shard_stop) ranges fill one dataset together. The session records one
+``/episode`` event per shard of the range (written or cached) and a summary.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from collections import Counter
+from dataclasses import asdict
+from pathlib import Path
+
+from omegaconf import DictConfig
+from tqdm import tqdm
+
+from mvlab.run.context import RunContext
+from mvlab.run.objects import resolve_object_set
+from mvlab.run.recognition import projection_of, viewpoint_setup_of
+
+EPISODE_NS = 1_000_000_000  # logical time between episodes in a shard
+VIEW_NS = 1_000_000  # logical time between the grasp views of an episode
+EVALUATION_ONLY = ("ycb",)  # object sets kept out of training data (folder names)
+
+
+def labelling_settings(cfg: DictConfig):
+    """LabellingSettings of a grasp_data task config and the run's views settings."""
+    from mvlab.grasp.labelling import LabellingSettings
+
+    t = cfg.task
+    return LabellingSettings.for_views(
+        viewpoint_setup_of(cfg), projection_of(cfg), annealing_iterations=t.annealing_iterations,
+        scene_weights=tuple((str(k), float(w)) for k, w in t.scene_weights.items()),
+        isolated_objects=t.isolated_objects, crowded_objects=tuple(t.crowded_objects),
+        scene_redraws=t.scene_redraws, candidates_per_view=t.candidates_per_view,
+        executed_per_view=t.executed_per_view, max_approach_up=t.max_approach_up,
+        skip_blocked=t.skip_blocked)
+
+
+def dataset_settings(cfg: DictConfig) -> dict:
+    """Everything that decides a shard's content (not the shard count or range): hashed."""
+    from mvlab.grasp.labelling import LABELLING_VERSION
+    from mvlab.sim.library import LIBRARY_VERSION
+
+    settings = labelling_settings(cfg)
+    labelling = asdict(settings)
+    labelling["setup"] = {"name": settings.setup.name, **labelling["setup"]}
+    categories = cfg.dataset.categories
+    return {
+        "labelling_version": LABELLING_VERSION, "library_version": LIBRARY_VERSION,
+        "seed": int(cfg.seed), "episodes_per_shard": int(cfg.task.episodes_per_shard),
+        "object_sets": [str(s) for s in cfg.task.object_sets],
+        "library": {"categories": categories if isinstance(categories, int) else list(categories),
+                    "instances_per_category": int(cfg.dataset.instances_per_category),
+                    "seed": int(cfg.dataset.seed)},
+        "labelling": labelling,
+    }
+
+
+def settings_digest(settings: dict) -> str:
+    blob = json.dumps(settings, sort_keys=True, default=list)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def training_objects(cfg: DictConfig, ctx: RunContext) -> list:
+    """The union of the configured object sets; evaluation-only sets are refused."""
+    objects = []
+    for name in cfg.task.object_sets:
+        if any(part.lower() in EVALUATION_ONLY for part in Path(str(name)).parts):
+            raise ValueError(f"task.object_sets: {name!r} is an evaluation-only object set "
+                             "and must not be used for grasp training data")
+        objects += resolve_object_set(
+            str(name), cache_dir=ctx.cache_dir, seed=int(cfg.dataset.seed),
+            categories=cfg.dataset.categories,
+            instances_per_category=cfg.dataset.instances_per_category)
+    if not objects:
+        raise ValueError("task.object_sets is empty: name at least one object set")
+    return objects
+
+
+def write_shard(path: Path, episodes: range, objects: list, settings, seed: int,
+                config_text: str, bar: tqdm) -> None:
+    """Label ``episodes`` into the shard recording ``path``, which appears when complete."""
+    from mvlab.grasp.labelling import attempt_event, label_episode
+    from mvlab.record import Recorder
+    from mvlab.record.schemas import GRASP_VIEW_TOPIC
+
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with Recorder(tmp, task="grasp_data", seed=seed, config_yaml=config_text) as rec:
+        for episode in episodes:
+            t0 = episode * EPISODE_NS
+            rec.log_event("Episode", {"episode": episode, "event": "start"}, t0)
+            labels = label_episode(objects, settings, seed, episode)
+            rec.log_event("SceneSpec", {"episode": episode, **labels.scene.to_dict()}, t0)
+            if (len(labels.views) + 1) * VIEW_NS >= EPISODE_NS:
+                raise ValueError(f"episode {episode}: {len(labels.views)} grasp views overflow "
+                                 "the episode's logical time span")
+            view_time = {v.key: t0 + (j + 1) * VIEW_NS for j, v in enumerate(labels.views)}
+            for view in labels.views:
+                rec.log_depth(view.depth, view_time[view.key], topic=GRASP_VIEW_TOPIC,
+                              frame_id=view.key)
+            for index, attempt in enumerate(labels.attempts):
+                event = attempt_event(attempt, episode, index, labels.scene.kind, settings)
+                rec.log_event("GraspAttempt", event, view_time[attempt.view.key])
+            successes = sum(a.result.success for a in labels.attempts)
+            rec.log_event("Episode", {"episode": episode, "event": "end",
+                                      "scene": labels.scene.kind, "views": len(labels.views),
+                                      "attempts": len(labels.attempts), "successes": successes},
+                          t0 + EPISODE_NS - 1)
+            bar.update()
+    os.replace(tmp, path)
+
+
+def shard_stats(path: Path) -> dict:
+    """Episodes, views, attempts and successes of a finished shard, per scene kind."""
+    from mvlab.record import Recording
+
+    counts: Counter = Counter()
+    with Recording(path) as rec:
+        for message in rec.messages("/episode"):
+            event = message.value
+            if event["event"] == "end":
+                kind = event["scene"]
+                counts[(kind, "episodes")] += 1
+                for name in ("views", "attempts", "successes"):
+                    counts[(kind, name)] += int(event[name])
+    kinds = sorted({kind for kind, _ in counts})
+    return {kind: {name: counts[(kind, name)]
+                   for name in ("episodes", "views", "attempts", "successes")} for kind in kinds}
+
+
+def _totals(per_kind: dict) -> dict:
+    names = ("episodes", "views", "attempts", "successes")
+    totals = {name: sum(k[name] for k in per_kind.values()) for name in names}
+    attempts = totals["attempts"]
+    totals["success_rate"] = totals["successes"] / attempts if attempts else None
+    return totals
+
+
+def run(cfg: DictConfig, ctx: RunContext) -> dict:
+    from mvlab.grasp.dataset import data_dir, shard_path
+
+    task = cfg.task
+    stop = task.shards if task.shard_stop is None else task.shard_stop
+    if not 0 <= task.shard_start <= stop <= task.shards or task.episodes_per_shard < 1:
+        raise ValueError(f"need 0 <= task.shard_start ({task.shard_start}) <= task.shard_stop "
+                         f"({stop}) <= task.shards ({task.shards}) and task.episodes_per_shard "
+                         f">= 1 ({task.episodes_per_shard})")
+    start_time = time.perf_counter()
+    settings_dict = dataset_settings(cfg)
+    digest = settings_digest(settings_dict)
+    directory = data_dir(ctx.cache_dir, digest)
+    directory.mkdir(parents=True, exist_ok=True)
+    settings_file = directory / "settings.json"
+    if not settings_file.exists():
+        tmp = settings_file.with_name(f".settings.json.tmp{os.getpid()}")
+        tmp.write_text(json.dumps(settings_dict, indent=2, default=list))
+        os.replace(tmp, settings_file)
+    shards = range(task.shard_start, stop)
+    todo = [i for i in shards if not shard_path(directory, i).exists()]
+    settings = labelling_settings(cfg)
+    objects = training_objects(cfg, ctx) if todo else []
+    n = task.episodes_per_shard
+    per_kind: dict[str, dict[str, int]] = {}
+    written: dict[str, dict[str, int]] = {}
+    rec = ctx.recorder
+    with tqdm(total=len(todo) * n, desc="grasp episodes", unit="episode",
+              disable=not task.progress) as bar:
+        for i in shards:
+            path = shard_path(directory, i)
+            cached = path.exists()
+            if not cached:
+                config_text = json.dumps({**settings_dict, "shard": i,
+                                          "episodes": [i * n, (i + 1) * n]}, indent=2)
+                write_shard(path, range(i * n, (i + 1) * n), objects, settings, int(cfg.seed),
+                            config_text, bar)
+            stats = shard_stats(path)
+            for kind, values in stats.items():
+                per_kind.setdefault(kind, Counter()).update(values)
+                if not cached:
+                    written.setdefault(kind, Counter()).update(values)
+            rec.log_event("Episode", {"episode": path.stem, "event": "end", "shard": str(path),
+                                      "status": "cached" if cached else "written",
+                                      "episode_range": [i * n, (i + 1) * n], **_totals(stats)}, i)
+            bar.set_postfix(_totals(per_kind))
+    seconds = time.perf_counter() - start_time
+    totals, new = _totals(per_kind), _totals(written)
+    by_scene = {kind: {**dict(values), "success_rate": values["successes"] / values["attempts"]
+                       if values["attempts"] else None} for kind, values in per_kind.items()}
+    summary = {
+        "settings_hash": digest, "data_dir": str(directory), **totals, "by_scene": by_scene,
+        "shards": {"total": int(task.shards), "range": [int(task.shard_start), int(stop)],
+                   "written": len(todo), "cached": len(shards) - len(todo),
+                   "complete": len(list(directory.glob("shard-*.mcap")))},
+        "seconds": seconds, "attempts_written": new["attempts"],
+        "attempts_per_s": new["attempts"] / seconds if new["attempts"] else None,
+    }
+    rec.log_event("Episode", {"episode": "grasp_data", "event": "summary", **summary},
+                  len(shards))
+    return summary

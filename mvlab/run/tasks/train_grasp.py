@@ -1,0 +1,96 @@
+"""Train the grasp autoencoder on a recorded grasp dataset and write its checkpoint (paper V-B).
+
+The data are the shards of a grasp_data settings hash (or a shard directory or file); each view
+with enough successful grasps is a sample. The 80/20 split, the initial weights, the shuffling
+and the augmentation follow from the run's seed. The checkpoint (weights, config, metrics;
+``torch.load(weights_only=True)`` loadable) goes to ``<run_dir>/grasp_net.pt`` and, with
+task.output set, there too.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from mvlab.run.context import RunContext
+
+CHECKPOINT_NAME = "grasp_net.pt"
+_DIGEST = re.compile(r"[0-9a-f]{16}")
+
+
+def data_source(cfg: DictConfig, ctx: RunContext) -> Path:
+    """The dataset task.data names: a settings hash, a path, or (empty) the default settings."""
+    from mvlab.grasp.dataset import data_dir
+    from mvlab.run.config import GraspDataTask
+    from mvlab.run.tasks.grasp_data import dataset_settings, settings_digest
+
+    data = str(cfg.task.data)
+    if not data:
+        default = cfg.copy()
+        with open_dict(default):
+            default.task = OmegaConf.structured(GraspDataTask)
+        return data_dir(ctx.cache_dir, settings_digest(dataset_settings(default)))
+    if _DIGEST.fullmatch(data) and data_dir(ctx.cache_dir, data).is_dir():
+        return data_dir(ctx.cache_dir, data)
+    return Path(data).expanduser()
+
+
+def run(cfg: DictConfig, ctx: RunContext) -> dict:
+    import torch
+
+    from mvlab.grasp.augment import AugmentSettings
+    from mvlab.grasp.checkpoint import save_checkpoint
+    from mvlab.grasp.dataset import read_grasp_dataset, shard_paths
+    from mvlab.grasp.training import TrainingSettings, train_grasp_net
+    from mvlab.models.grasp_net import GraspNetConfig, build_grasp_net
+    from mvlab.record import Recording
+
+    task = cfg.task
+    start = time.perf_counter()
+    source = data_source(cfg, ctx)
+    paths = shard_paths(source)
+    data = read_grasp_dataset(paths, task.min_positives)
+    with Recording(paths[0]) as first:
+        recorded = json.loads(first.config())
+    stroke_m = float(recorded["labelling"]["gripper"]["stroke_m"])
+    max_width_px = task.max_width_px or stroke_m / data.pixel_size_m
+    jaw_px = data.jaw_px if task.jaw_px is None else float(task.jaw_px)
+    torch.set_num_threads(int(cfg.torch_threads))
+    model = build_grasp_net(GraspNetConfig(max_width_px=float(max_width_px)), seed=ctx.seed)
+    settings = TrainingSettings(
+        epochs=task.epochs, batch_size=task.batch_size, learning_rate=task.learning_rate,
+        reconstruction_weight=task.reconstruction_weight, val_fraction=task.val_fraction,
+        seed=ctx.seed, jaw_px=jaw_px, augment=AugmentSettings() if task.augment else None,
+        progress=task.progress)
+    history = train_grasp_net(model, data.samples, settings)
+    for epoch, (train, val, rate) in enumerate(zip(history["train_loss"], history["val_loss"],
+                                                   history["val_success_rate"], strict=True)):
+        ctx.recorder.log_event("Episode", {"episode": epoch, "event": "end", "train_loss": train,
+                                           "val_loss": val, "val_success_rate": rate}, epoch)
+    dataset = {"source": str(source), "shards": len(paths), "views": len(data.samples),
+               "positive_grasps": data.positives, "attempts": data.attempts}
+    metrics = {
+        "val_success_rate": history["val_success_rate"][-1],
+        "train_loss": history["train_loss"], "val_loss": history["val_loss"],
+        "val_success_rate_per_epoch": history["val_success_rate"],
+        "train_size": history["train_size"], "val_size": history["val_size"], "dataset": dataset,
+    }
+    config = {
+        **model.config.to_dict(), "grasp_resolution": data.samples[0].depth.shape[0],
+        "pixel_size_m": data.pixel_size_m, "jaw_px": jaw_px, "seed": ctx.seed,
+        "training": {"epochs": task.epochs, "batch_size": task.batch_size,
+                     "learning_rate": task.learning_rate,
+                     "reconstruction_weight": task.reconstruction_weight,
+                     "val_fraction": task.val_fraction, "augment": bool(task.augment),
+                     "min_positives": task.min_positives},
+        "data": {"source": str(source), "labelling": recorded["labelling"]},
+    }
+    checkpoint = save_checkpoint(ctx.run_dir / CHECKPOINT_NAME, model, config, metrics)
+    outputs = [str(checkpoint)]
+    if task.output:
+        outputs.append(str(save_checkpoint(Path(task.output), model, config, metrics)))
+    return {**metrics, "checkpoints": outputs, "seconds": time.perf_counter() - start}
