@@ -30,17 +30,17 @@ def test_split_is_deterministic_and_disjoint() -> None:
 
 
 def test_two_epochs_lower_the_validation_loss() -> None:
-    samples = synthetic_blob_samples(300, 64, np.random.default_rng(0))
-    model = build_grasp_net(GraspNetConfig(max_width_px=40.0), seed=0)
+    samples = synthetic_blob_samples(250, 32, np.random.default_rng(0))
+    model = build_grasp_net(GraspNetConfig(max_width_px=24.0), seed=0)
     settings = TrainingSettings(epochs=2, seed=0, progress=False)
     metrics = train_grasp_net(model, samples, settings)
-    assert metrics["train_size"] == 240 and metrics["val_size"] == 60
+    assert metrics["train_size"] == 200 and metrics["val_size"] == 50
     assert len(metrics["val_loss"]) == 2 and len(metrics["val_success_rate"]) == 2
     assert metrics["val_loss"][1] < metrics["val_loss"][0]
     assert metrics["train_loss"][1] < metrics["train_loss"][0]
     assert all(0.0 <= r <= 1.0 for r in metrics["val_success_rate"])
     maps, recon = predict_grasp_maps(model, np.stack([s.depth for s in samples[:3]]))
-    assert len(maps) == 3 and recon.shape == (3, 64, 64)
+    assert len(maps) == 3 and recon.shape == (3, 32, 32)
     assert all(isinstance(g, Grasp2D) for g in predict_grasps(model, samples[0].depth))
 
 

@@ -7,6 +7,7 @@ the short axis at a few points along the long axis.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,14 +18,17 @@ from mvlab.grasp.representation import Grasp2D
 @dataclass(frozen=True)
 class GraspSample:
     """One training view: normalised depth (H, W) float32 (0 = empty, nearer = larger) and its
-    positive grasps in pixels."""
+    positive grasps in pixels (stored as a tuple)."""
 
     depth: np.ndarray
-    grasps: tuple[Grasp2D, ...]
+    grasps: Sequence[Grasp2D]
 
     def __post_init__(self) -> None:
-        if self.depth.ndim != 2:
-            raise ValueError(f"GraspSample.depth must be (H, W), got shape {self.depth.shape}")
+        depth = np.asarray(self.depth, dtype=np.float32)
+        if depth.ndim != 2:
+            raise ValueError(f"GraspSample.depth must be (H, W), got shape {depth.shape}")
+        object.__setattr__(self, "depth", depth)
+        object.__setattr__(self, "grasps", tuple(self.grasps))
 
 
 def synthetic_blob_samples(
