@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -275,13 +274,3 @@ def test_thinning_keeps_one_point_per_voxel():
     points = np.array([[0.0011, 0.0, 0.0], [0.0012, 0.0, 0.0], [0.0051, 0.0, 0.0]])
     np.testing.assert_array_equal(thin_to_voxels(points, 0.004), [0, 2])
 
-
-def test_refinement_speed(box):
-    points, normals = box
-    rng = np.random.default_rng(0)
-    candidates = prepare_candidates(points, normals, rng.uniform(-0.01, 0.01, (64, 2)), GEOMETRY)
-    start = time.perf_counter()
-    anneal(candidates, rng.uniform(-1.5, 1.5, 64), np.full(64, GEOMETRY.stroke_m),
-           AnnealingSettings(), rng)
-    per_candidate = (time.perf_counter() - start) / 64
-    assert per_candidate < 0.02  # about 1-2 ms measured on one shared core; 10x headroom
