@@ -2,8 +2,8 @@
 
 The object is a realistic partial cloud: the camera-facing half of a cylinder's side plus its top
 cap (radius 4 cm, height 15 cm, 1 mm noise), posed arbitrarily 0.6 m from the origin.
-ms_per_object is the best of `--repeats` runs (the least disturbed by other load on the machine);
-the table also shows the median.
+ms_per_object is the best wall time of `--repeats` runs (the least disturbed by other load on the
+machine); the table also shows the median and the best process CPU time.
 
     .venv/bin/python bench/views.py --points 2000 10000 50000 --json recordings/bench/views.json
 """
@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -48,15 +49,16 @@ def partial_cylinder(
 def time_setup(
     points: np.ndarray, colors: np.ndarray, setup: ViewpointSetup,
     settings: ProjectionSettings, repeats: int,
-) -> tuple[float, float]:
-    """(best, median) milliseconds for all views of the object."""
+) -> tuple[float, float, float]:
+    """(best wall, median wall, best process CPU) milliseconds for all views of the object."""
     object_views(points, colors, setup, settings)
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         object_views(points, colors, setup, settings)
-        times.append(time.perf_counter() - start)
-    return 1e3 * min(times), 1e3 * float(np.median(times))
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return 1e3 * min(wall), 1e3 * float(np.median(wall)), 1e3 * min(cpu)
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -74,16 +76,18 @@ def main(argv: list[str] | None = None) -> list[dict]:
     setups: list[ViewpointSetup] = [OrthographicSetup(), OrbitSetup(20, 60.0), SphereSetup(7, 4)]
     rng = np.random.default_rng(args.seed)
     results = []
-    print(f"{'setup':<14}{'views':>6}{'points':>8}{'best ms':>10}{'median ms':>11}")
+    print(f"k = {args.resolution}, {args.repeats} repeats, load average {os.getloadavg()[0]:.1f}")
+    print(f"{'setup':<14}{'views':>6}{'points':>8}{'best ms':>10}{'median ms':>11}{'cpu ms':>9}")
     for n_points in args.points:
         points, colors = partial_cylinder(n_points, rng)
         for setup in setups:
-            best, median = time_setup(points, colors, setup, settings, args.repeats)
-            print(f"{setup.name:<14}{setup.view_count:>6}{n_points:>8}{best:>10.2f}{median:>11.2f}")
+            best, median, cpu = time_setup(points, colors, setup, settings, args.repeats)
+            print(f"{setup.name:<14}{setup.view_count:>6}{n_points:>8}"
+                  f"{best:>10.2f}{median:>11.2f}{cpu:>9.2f}")
             results.append({
                 "setup": setup.name, "views": setup.view_count, "points": n_points,
                 "ms_per_object": round(best, 3), "ms_median": round(median, 3),
-                "resolution": args.resolution,
+                "cpu_ms_best": round(cpu, 3), "resolution": args.resolution,
             })
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

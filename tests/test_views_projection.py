@@ -228,3 +228,16 @@ def test_bad_input_raises_clear_errors(rng):
         ProjectionSettings(grasp_resolution=0)
     with pytest.raises(ValueError, match="grasp_side_m"):
         ProjectionSettings(grasp_side_m=-0.1)
+
+
+def test_chunking_over_views_and_points_does_not_change_the_views(rng, monkeypatch):
+    import mvlab.views.multiview as multiview
+
+    points, colors = partial_object(3000, rng)
+    whole = object_views(points, colors, SphereSetup(5, 4), SETTINGS)
+    monkeypatch.setattr(multiview, "CHUNK_POINTS", 700)
+    chunked = object_views(points, colors, SphereSetup(5, 4), SETTINGS)
+    for a, b in ((whole.recognition, chunked.recognition), (whole.grasp, chunked.grasp)):
+        np.testing.assert_array_equal(a.depth, b.depth)
+        np.testing.assert_array_equal(a.rgb, b.rgb)
+        np.testing.assert_array_equal(a.far_m, b.far_m)

@@ -52,11 +52,11 @@ class ObjectFrame:
 
     def to_object(self, points_world: np.ndarray) -> np.ndarray:
         """World points (..., 3) in metres -> object coordinates."""
-        return (np.asarray(points_world) - self.origin) @ self.axes
+        return np.einsum("...j,ji->...i", np.asarray(points_world) - self.origin, self.axes)
 
     def to_world(self, points_object: np.ndarray) -> np.ndarray:
         """Object-frame points (..., 3) in metres -> world coordinates."""
-        return np.asarray(points_object) @ self.axes.T + self.origin
+        return np.einsum("...j,ij->...i", np.asarray(points_object), self.axes) + self.origin
 
 
 def local_reference_frame(points: np.ndarray, sign_margin: float = SIGN_MARGIN) -> ObjectFrame:
@@ -74,13 +74,18 @@ def local_reference_frame(points: np.ndarray, sign_margin: float = SIGN_MARGIN) 
 def frame_and_local_points(
     points: np.ndarray, sign_margin: float = SIGN_MARGIN
 ) -> tuple[ObjectFrame, np.ndarray]:
-    """Object frame of a finite (N, 3) cloud and its points in that frame, as (3, N) metres."""
+    """Object frame of a finite (N, 3) cloud and its points in that frame, as (3, N) metres.
+
+    Products over points use np.einsum, not BLAS: on a busy machine a multi-threaded BLAS call
+    on these thin matrices can stall for milliseconds.
+    """
     if not 0.0 <= sign_margin < 1.0:
         raise ValueError(f"sign_margin must lie in [0, 1), got {sign_margin}")
     n_points = len(points)
-    centroid = np.full(n_points, 1.0 / n_points) @ points
-    centred_t = (points - centroid).T
-    eigenvalues, eigenvectors = np.linalg.eigh(centred_t @ centred_t.T / n_points)
+    centroid = np.einsum("ni->i", points) / n_points
+    centred_t = np.subtract(points.T, centroid[:, None], order="C")
+    covariance = np.einsum("in,jn->ij", centred_t, centred_t) / n_points
+    eigenvalues, eigenvectors = np.linalg.eigh(covariance)
     spread = np.sqrt(np.clip(eigenvalues[::-1], 0.0, None))
     if spread[0] < POINT_SPREAD_M:
         raise DegenerateCloudError(
@@ -93,7 +98,7 @@ def frame_and_local_points(
             f"(second spread {spread[1]:.2e} m vs first {spread[0]:.2e} m)"
         )
     axes = eigenvectors[:, ::-1] * _canonical_signs(eigenvectors[:, ::-1])
-    local_t = axes.T @ centred_t
+    local_t = np.einsum("ji,jn->in", axes, centred_t)
     signs = _disambiguated_signs(axes, local_t, sign_margin)
     axes = axes * signs
     local_t *= signs[:, None]

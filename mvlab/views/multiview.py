@@ -19,6 +19,7 @@ from mvlab.views.frame import SIGN_MARGIN, ObjectFrame, frame_and_local_points
 from mvlab.views.projection import ViewBatch, ZBuffer, pixel_affine
 from mvlab.views.viewpoints import ViewpointSetup, camera_rotations
 
+# point-views z-buffered per step: small enough for the CPU cache, large enough for numpy
 CHUNK_POINTS = 1 << 15
 
 
@@ -82,18 +83,19 @@ def object_views(
     grasp = ZBuffer(n_views, k_g, side_g, n_points)
     near_p, far_p = np.empty(n_views), np.empty(n_views)
     near_g, far_g = np.full(n_views, side_g / 2.0), np.full(n_views, 1.5 * side_g)
-    step = max(1, CHUNK_POINTS // n_points)
-    for first in range(0, n_views, step):
-        views = slice(first, min(first + step, n_views))
-        depth_along_view = view_z[views] @ points_h[:3]
+    view_step = max(1, CHUNK_POINTS // n_points)
+    point_step = -(-n_points // -(-n_points // CHUNK_POINTS))
+    for first in range(0, n_views, view_step):
+        views = slice(first, min(first + view_step, n_views))
+        depth_along_view = np.einsum("vj,jn->vn", view_z[views], points_h[:3])
         near_p[views] = depth_along_view.min(axis=1) + side_p
         far_p[views] = depth_along_view.max(axis=1) + side_p + side_p / k_p
-        recognition.insert(first, points_h, pixel_affine(
-            rotations[views], side_p, k_p, side_p, near_p[views], far_p[views]
-        ))
-        grasp.insert(first, points_h, pixel_affine(
-            rotations[views], side_g, k_g, side_g, near_g[views], far_g[views]
-        ))
+        affine_p = pixel_affine(rotations[views], side_p, k_p, side_p, near_p[views], far_p[views])
+        affine_g = pixel_affine(rotations[views], side_g, k_g, side_g, near_g[views], far_g[views])
+        for start in range(0, n_points, point_step):
+            chunk = points_h[:, start : start + point_step]
+            recognition.insert(first, chunk, affine_p, start, clip_depth=False)
+            grasp.insert(first, chunk, affine_g, start)
     return ObjectViews(
         frame=frame,
         setup=setup,

@@ -123,24 +123,34 @@ class ZBuffer:
         self._best = np.zeros(self._n_bins + 1, dtype=np.int64)
         self._point_number = np.arange(1, n_points + 1, dtype=np.int64)
 
-    def insert(self, first_view: int, points_h: np.ndarray, affine: np.ndarray) -> None:
-        """Add views first_view.. of (4, N) homogeneous object points via pixel_affine rows.
+    def insert(
+        self,
+        first_view: int,
+        points_h: np.ndarray,
+        affine: np.ndarray,
+        first_point: int = 0,
+        clip_depth: bool = True,
+    ) -> None:
+        """Add views first_view.. of (4, n) homogeneous object points first_point.. (pixel_affine).
 
         A point lands in bin (floor(x / s + k/2), floor(y / s + k/2)), s = side_m / k, when it is
         inside the plane and its nearness lies in (0, 1]; float32 rounding is absorbed by
         letting nearness exceed 1 by up to ROUNDING_LEVELS / DEPTH_LEVELS (then counted as 1).
-        Any other point gets key 0, which never wins a bin.
+        Any other point gets key 0, which never wins a bin. `clip_depth=False` skips the depth
+        test where the range is known to hold every point (recognition views).
         """
         k = self.resolution
         n_chunk = affine.shape[0] // 3
-        pixel = (affine @ points_h).reshape(n_chunk, 3, self.n_points)
+        n_points = points_h.shape[1]
+        pixel = np.einsum("rj,jn->rn", affine, points_h).reshape(n_chunk, 3, n_points)
         col = pixel[:, 0].astype(np.int32)
         row = pixel[:, 1].astype(np.int32)
         level = pixel[:, 2].astype(np.int32)
         inside = (col - k).view(np.uint32) < k
         inside &= (row - k).view(np.uint32) < k
-        inside &= (level - 1).view(np.uint32) < DEPTH_LEVELS + ROUNDING_LEVELS
-        np.minimum(level, DEPTH_LEVELS, out=level)
+        if clip_depth:
+            inside &= (level - 1).view(np.uint32) < DEPTH_LEVELS + ROUNDING_LEVELS
+        np.clip(level, 1, DEPTH_LEVELS, out=level)
         first_bin = (first_view + np.arange(n_chunk, dtype=np.int32)) * (k * k) - (k * k + k)
         row *= k
         row += col
@@ -149,7 +159,7 @@ class ZBuffer:
         np.minimum(bins, self._n_bins, out=bins)
         keys = level.astype(np.int64)
         keys <<= self._index_bits
-        keys |= self._point_number
+        keys |= self._point_number[first_point : first_point + n_points]
         keys *= inside
         np.maximum.at(self._best, bins.astype(np.intp).ravel(), keys.ravel())
 
