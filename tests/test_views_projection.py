@@ -150,6 +150,10 @@ def test_back_projection_lands_on_the_cloud(setup, rng):
         xyz = batch.back_project(view, col, row, batch.depth[view, row, col])
         distance, _ = tree.query(xyz)
         assert np.all(distance <= batch.pixel_size_m / np.sqrt(2) + 1e-6)
+        u, v, d = batch.project(view, xyz)
+        np.testing.assert_allclose(u, col, atol=1e-6)
+        np.testing.assert_allclose(v, row, atol=1e-6)
+        np.testing.assert_allclose(d, batch.depth[view, row, col], atol=1e-6)
         # each pixel's depth is its bin's nearest point along the viewing axis
         cam_z = np.einsum("ni,ni->n", xyz - batch.cam_to_world[view, :3, 3],
                           batch.cam_to_world[view, :3, 2])

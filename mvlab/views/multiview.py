@@ -5,6 +5,10 @@ box in its own frame, camera at l_p from the centroid, depth normalised over the
 along each viewing axis (far end padded by one bin, so every filled pixel is > 0). Grasp views are
 metric: plane side l_g (default 0.45 m) centred on the centroid, camera at l_g, depth normalised
 over the fixed range l_g centred on the centroid (points outside that cube are left out).
+Both planes are centred on the centroid (the paper's camera centre), so parts of an asymmetric
+object lying more than l_p / 2 from the centroid across a view fall outside its recognition view.
+The work runs in chunks of about CHUNK_POINTS point-views, which keeps numpy's temporaries in the
+CPU cache; every chunk is vectorised over its views and points.
 """
 
 from __future__ import annotations
@@ -40,6 +44,10 @@ class ProjectionSettings:
         if not np.isfinite(self.grasp_side_m) or self.grasp_side_m <= 0:
             raise ValueError(
                 f"projection settings: grasp_side_m must be positive, got {self.grasp_side_m}"
+            )
+        if not 0.0 <= self.sign_margin < 1.0:
+            raise ValueError(
+                f"projection settings: sign_margin must lie in [0, 1), got {self.sign_margin}"
             )
 
 

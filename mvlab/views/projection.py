@@ -79,6 +79,23 @@ class ViewBatch:
         pose = self.cam_to_world[view]
         return np.einsum("...ij,...j->...i", pose[..., :3, :3], cam) + pose[..., :3, 3]
 
+    def project(
+        self, view: np.ndarray | int, xyz: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World points (..., 3) in metres -> continuous (u, v) and normalised depth in `view`.
+
+        The inverse of back_project: u, v round to bin centres (floor(u + 0.5) is the column);
+        depth is not clipped to [0, 1].
+        """
+        pose = self.cam_to_world[np.asarray(view)]
+        offset = np.asarray(xyz, dtype=np.float64) - pose[..., :3, 3]
+        cam = np.einsum("...ji,...j->...i", pose[..., :3, :3], offset)
+        half = self.resolution / 2.0
+        u = cam[..., 0] / self.pixel_size_m + half - 0.5
+        v = cam[..., 1] / self.pixel_size_m + half - 0.5
+        depth = (self.far_m[view] - cam[..., 2]) / self.depth_scale_m[view]
+        return u, v, depth
+
 
 def pixel_affine(
     rotations: np.ndarray,
@@ -108,7 +125,7 @@ def pixel_affine(
 
 
 class ZBuffer:
-    """Orthographic z-buffer over V views of k x k bins, filled chunk by chunk of views.
+    """Orthographic z-buffer over V views of k x k bins, filled chunk by chunk (views x points).
 
     Each bin keeps its nearest point through one np.maximum.at over int64 keys packing the
     quantised nearness level (steps of 1 / DEPTH_LEVELS) above the point number (index + 1; an
