@@ -1,0 +1,131 @@
+"""Grasp labelling: view grasp -> world pose, view filter, scene draws, episodes in pybullet,
+and the recorded dataset read back as training samples."""
+
+from pathlib import Path
+
+import numpy as np
+import pybullet_data
+import pytest
+from scipy.spatial.transform import Rotation
+
+from mvlab.grasp.dataset import read_grasp_dataset, shard_paths
+from mvlab.grasp.labelling import (
+    LabellingSettings,
+    approach_allowed,
+    draw_scene_kind,
+    label_episode,
+    view_grasp_pose,
+)
+from mvlab.grasp.representation import Grasp2D, grasp_to_world
+from mvlab.record import Recorder
+from mvlab.record.schemas import GRASP_VIEW_TOPIC
+from mvlab.sim.urdf_set import urdf_object_set
+from mvlab.views import ProjectionSettings
+from mvlab.views.viewpoints import OrthographicSetup
+
+
+def pose(rotation: np.ndarray, translation=(0.3, -0.2, 1.1)) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = rotation, translation
+    return T
+
+
+def test_view_grasp_pose_follows_the_camera_and_matches_grasp_to_world():
+    cam = pose(Rotation.random(random_state=3).as_matrix())
+    angle = 0.7
+    point = np.array([0.02, -0.01, 0.44])
+    position, quat = view_grasp_pose(cam, point, angle)
+    R = Rotation.from_quat(quat).as_matrix()
+    np.testing.assert_allclose(position, cam[:3, :3] @ point + cam[:3, 3])
+    np.testing.assert_allclose(R[:, 2], cam[:3, 2], atol=1e-12)  # approach = camera +Z
+    closing = np.cos(angle) * cam[:3, 0] + np.sin(angle) * cam[:3, 1]
+    np.testing.assert_allclose(R[:, 0], closing, atol=1e-12)  # closing = camera X turned
+    depth = np.full((8, 8), np.nan)
+    depth[4, 4] = point[2]
+    lifted = grasp_to_world(Grasp2D(4.0, 4.0, angle, 3.0), cam, 0.01, depth)
+    np.testing.assert_allclose(lifted.quaternion, quat, atol=1e-12)
+
+
+def test_views_approaching_from_below_are_skipped():
+    down = pose(np.diag([1.0, -1.0, -1.0]))  # camera +Z = world -Z: top-down
+    side = pose(Rotation.from_euler("y", 90, degrees=True).as_matrix())  # horizontal approach
+    up = pose(np.eye(3))  # camera +Z = world +Z: from under the table
+    poses = np.stack([down, side, up])
+    assert approach_allowed(poses, 0.2).tolist() == [True, True, False]
+    assert approach_allowed(poses, -0.5).tolist() == [True, False, False]
+
+
+def test_scene_kinds_drawn_by_weight_with_object_counts(rng):
+    settings = LabellingSettings(scene_weights=(("isolated", 0.0), ("pile", 1.0)),
+                                 crowded_objects=(4, 6))
+    draws = [draw_scene_kind(settings, rng) for _ in range(40)]
+    assert {kind for kind, _ in draws} == {"pile"}
+    assert {count for _, count in draws} == {4, 5, 6}
+    with pytest.raises(ValueError, match="scene_weights"):
+        LabellingSettings(scene_weights=(("clutter", 1.0),))
+    with pytest.raises(ValueError, match="scene_weights"):
+        LabellingSettings(scene_weights=(("isolated", 0.0),))
+    with pytest.raises(ValueError, match="view_side_m"):
+        LabellingSettings(projection=ProjectionSettings(grasp_side_m=0.3))
+
+
+def small_settings() -> LabellingSettings:
+    return LabellingSettings.for_views(
+        OrthographicSetup(), ProjectionSettings(), annealing_iterations=30,
+        scene_weights=(("isolated", 1.0),), candidates_per_view=8, executed_per_view=2)
+
+
+def test_episode_is_deterministic_and_grasps_lie_on_the_object():
+    objects = urdf_object_set(Path(pybullet_data.getDataPath()) / "random_urdfs",
+                              labelled=False)[:20]
+    settings = small_settings()
+    first = label_episode(objects, settings, seed=5, episode=2)
+    again = label_episode(objects, settings, seed=5, episode=2)
+    assert first.scene == again.scene and len(first.scene.objects) == 1
+    assert first.attempts, "an isolated random_urdfs object should get some grasp attempt"
+    for a, b in zip(first.attempts, again.attempts, strict=True):
+        np.testing.assert_array_equal(a.position, b.position)
+        assert a.result == b.result
+    placed = np.array(first.scene.objects[0].position)
+    keys = {v.key for v in first.views}
+    for attempt in first.attempts:
+        assert attempt.view.key in keys and attempt.view.cam_to_world[2, 2] <= 0.2
+        assert np.linalg.norm(attempt.position[:2] - placed[:2]) < 0.15
+        assert attempt.position[2] > settings.world.table_height
+    assert len({a.rank for a in first.attempts if a.view is first.views[0]}) <= 2
+
+
+def write_shard(path: Path, views: dict[str, int], attempts: list[tuple[str, int, str]]) -> None:
+    """A hand-made shard: views (key -> log_time) and attempts (key, log_time, outcome)."""
+    with Recorder(path, task="grasp_data", seed=0, config_yaml="{}") as rec:
+        for key, t in views.items():
+            rec.log_depth(np.full((8, 8), 0.5, np.float32), t, topic=GRASP_VIEW_TOPIC,
+                          frame_id=key)
+        for i, (key, t, outcome) in enumerate(attempts):
+            rec.log_event("GraspAttempt", {
+                "episode": 0, "attempt": i, "object_id": "0:a", "category": None,
+                "method": "annealing", "view": {"setup": "orthographic", "index": 0, "key": key},
+                "pose": {"position": [0, 0, 1], "orientation": [0, 0, 0, 1]}, "width_m": 0.03,
+                "quality": 0.8, "outcome": outcome, "reason": None, "u": 3.0, "v": 4.0,
+                "angle_rad": 0.5, "width_px": 4.0, "jaw_px": 3.0, "pixel_size_m": 0.007}, t)
+
+
+def test_dataset_joins_views_and_keeps_positives(tmp_path):
+    write_shard(tmp_path / "shard-00000.mcap", {"v0": 10, "v1": 20},
+                [("v0", 10, "success"), ("v0", 10, "failure"), ("v1", 20, "failure")])
+    data = read_grasp_dataset(shard_paths(tmp_path))
+    assert data.keys == ("v0",) and data.attempts == 3 and data.positives == 1
+    assert data.samples[0].grasps == (Grasp2D(3.0, 4.0, 0.5, 4.0, 0.8),)
+    assert (data.jaw_px, data.pixel_size_m) == (3.0, 0.007)
+    assert len(read_grasp_dataset(shard_paths(tmp_path), min_positives=0).samples) == 2
+
+
+def test_dataset_refuses_attempts_without_their_view(tmp_path):
+    write_shard(tmp_path / "shard-00000.mcap", {"v0": 10}, [("v0", 11, "success")])
+    with pytest.raises(ValueError, match="not logged at its log_time"):
+        read_grasp_dataset(shard_paths(tmp_path))
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="holds no shard"):
+        shard_paths(tmp_path / "empty")
+    with pytest.raises(FileNotFoundError, match="neither a shard directory nor a file"):
+        shard_paths(tmp_path / "missing")
