@@ -24,11 +24,14 @@ ATTEMPT_FIELDS = {"episode", "attempt", "object_id", "category", "method", "view
                   "jaw_px"}
 
 
-def in_process(run_dir: Path, *overrides: str) -> dict:
+def compose_config(*overrides: str):
     register_configs()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=list(overrides))
-    return run_task(cfg, run_dir)
+        return compose(config_name="config", overrides=list(overrides))
+
+
+def in_process(run_dir: Path, *overrides: str) -> dict:
+    return run_task(compose_config(*overrides), run_dir)
 
 
 def payloads(path: Path) -> list:
@@ -106,3 +109,26 @@ def test_train_grasp_writes_a_loadable_checkpoint_and_summary(grasp_data, tmp_pa
     assert model.config.max_width_px == pytest.approx(0.085 / (0.45 / 64))
     assert output.stat().st_size < 10 * 2**20
     assert load_checkpoint(tmp_path / "run" / "grasp_net.pt")[2] == metrics
+
+
+def test_train_grasp_defaults_to_the_default_grasp_data_settings(tmp_path):
+    from mvlab.grasp.dataset import data_dir
+    from mvlab.run.context import RunContext
+    from mvlab.run.tasks.grasp_data import dataset_settings, settings_digest
+    from mvlab.run.tasks.train_grasp import data_source
+
+    ctx = RunContext(tmp_path, None, tmp_path / "cache", 0)
+    for views in ("orthographic", "sphere"):
+        expected = data_dir(ctx.cache_dir, settings_digest(dataset_settings(
+            compose_config("task=grasp_data", f"views={views}"))))
+        assert data_source(compose_config("task=train_grasp", f"views={views}"), ctx) == expected
+    other = settings_digest(dataset_settings(compose_config("task=grasp_data", "seed=1")))
+    assert other != expected.name
+
+
+def test_grasp_data_refuses_the_evaluation_object_set(tmp_path):
+    ycb = tmp_path / "shared" / "ycb"
+    ycb.mkdir(parents=True)
+    with pytest.raises(ValueError, match="evaluation-only"):
+        in_process(tmp_path / "run", "task=grasp_data", f"task.object_sets=[{ycb}]",
+                   "task.shards=1", f"cache_dir={tmp_path / 'cache'}")
