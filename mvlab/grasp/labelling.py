@@ -29,7 +29,7 @@ from mvlab.grasp.synthesis import SynthesizedGrasp, synthesize_grasps
 from mvlab.sim.grasp_execution import BasketRegion, GraspResult, GraspSettings, execute_grasp
 from mvlab.sim.gripper import Gripper, GripperGeometry
 from mvlab.sim.objects import ObjectSpec
-from mvlab.sim.perception import segment_by_mask
+from mvlab.sim.perception import ObjectCloud, segment_by_mask
 from mvlab.sim.scenes import SceneConfig, SceneSpec, generate_scene, sample_objects
 from mvlab.sim.world import World, WorldConfig
 from mvlab.views import CloudError, ObjectViews, ProjectionSettings, ViewpointSetup, object_views
@@ -267,7 +267,7 @@ def _nearest_basket(world: World, body: int) -> BasketRegion:
     return BasketRegion.from_aabb(basket.inner_aabb)
 
 
-def _object_labels(cloud, spec: ObjectSpec, episode: int, settings: LabellingSettings,
+def _object_labels(cloud: ObjectCloud, spec: ObjectSpec, episode: int, settings: LabellingSettings,
                    rng: np.random.Generator) -> list[tuple[GraspView, list[SynthesizedGrasp]]]:
     """Each allowed grasp view of one object cloud with its valid labels, best first; views
     without a valid label are left out."""
@@ -296,7 +296,12 @@ def _object_labels(cloud, spec: ObjectSpec, episode: int, settings: LabellingSet
 
 def attempt_event(attempt: LabelledAttempt, episode: int, index: int, scene_kind: str,
                   settings: LabellingSettings) -> dict:
-    """The ``mvlab.GraspAttempt`` payload of an attempt, with the image grasp for training."""
+    """The ``mvlab.GraspAttempt`` payload of an attempt, with the image grasp for training.
+
+    Besides the schema's fields: view.key (the /grasp/view frame_id), scene (kind), rank, the
+    image grasp u, v (pixels), angle_rad, width_px and jaw_px, pixel_size_m, the fitness terms
+    (coverage, stability, centre), and the executed opening open_width_m and sim_time_s.
+    """
     view, label, result = attempt.view, attempt.label, attempt.result
     return {
         "episode": episode, "attempt": index, "object_id": view.object_id,
