@@ -202,6 +202,5 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         "seconds": seconds, "attempts_written": new["attempts"],
         "attempts_per_s": new["attempts"] / seconds if new["attempts"] else None,
     }
-    rec.log_event("Episode", {"episode": "grasp_data", "event": "summary", **summary},
-                  len(shards))
+    rec.log_event("Episode", {"episode": "grasp_data", "event": "summary", **summary}, stop)
     return summary
