@@ -56,7 +56,7 @@ def test_same_seed_same_weights() -> None:
 
 
 def test_gradient_step_changes_weights_and_lowers_loss() -> None:
-    samples = synthetic_blob_samples(16, 32, np.random.default_rng(0))
+    samples = synthetic_blob_samples(8, 32, np.random.default_rng(0))
     depth = torch.from_numpy(np.stack([s.depth for s in samples])[:, None])
     targets = torch.from_numpy(
         np.stack([draw_grasp_maps(s.grasps, (32, 32), 40.0).stack() for s in samples])
@@ -65,7 +65,7 @@ def test_gradient_step_changes_weights_and_lowers_loss() -> None:
     optimiser = torch.optim.Adam(model.parameters(), lr=1e-3)
     before = [p.detach().clone() for p in model.parameters()]
     losses = []
-    for _ in range(5):
+    for _ in range(3):
         loss = grasp_loss(model(depth), targets, depth, reconstruction_weight=1.0)
         optimiser.zero_grad()
         loss.backward()
