@@ -173,7 +173,7 @@ class GraspDataTask:
     max_approach_up: float = 0.2
     skip_blocked: bool = True
     episodes_per_shard: int = 10
-    shards: int = 180
+    shards: int = 200
     shard_start: int = 0
     shard_stop: int | None = None
     progress: bool = True
