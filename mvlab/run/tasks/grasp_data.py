@@ -164,7 +164,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         tmp.write_text(json.dumps(settings_dict, indent=2, default=list))
         os.replace(tmp, settings_file)
     shards = range(task.shard_start, stop)
-    todo = [i for i in shards if not shard_path(directory, i).exists()]
+    todo = {i for i in shards if not shard_path(directory, i).exists()}
     settings = labelling_settings(cfg)
     objects = training_objects(cfg, ctx) if todo else []
     n = task.episodes_per_shard
@@ -175,7 +175,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
               disable=not task.progress) as bar:
         for i in shards:
             path = shard_path(directory, i)
-            cached = path.exists()
+            cached = i not in todo
             if not cached:
                 config_text = json.dumps({**settings_dict, "shard": i,
                                           "episodes": [i * n, (i + 1) * n]}, indent=2)
