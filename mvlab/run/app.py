@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 import json
 import logging
+import os
 import traceback
 from pathlib import Path
 
@@ -68,6 +69,8 @@ def _hydra_entry(cfg: DictConfig) -> None:
 
 
 def main() -> None:
+    # torch's OpenMP threads spin while idle by default, which stalls sweeps sharing few cores
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     register_configs()
     hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")(
         _hydra_entry
