@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 
@@ -87,3 +88,32 @@ def test_depth_modality_uses_the_grasp_checkpoint(tmp_path, cache):
                     "modality=depth", f"grasp_checkpoint={checkpoint}")
     assert summary["experiments"][0]["alc"] >= 1
     assert summary["representation"]["encoder"]["depth"]["name"] == "grasp_net"
+
+
+
+class MeanDepthEncoder:
+    """A tiny depth encoder: mean and fill of each view (2 features)."""
+
+    settings = {"name": "mean-fill"}
+
+    def __call__(self, views: np.ndarray) -> np.ndarray:
+        return np.stack([views.mean(axis=(1, 2)), (views > 0).mean(axis=(1, 2))], axis=1)
+
+
+def test_rgbd_features_fuse_the_cached_modality_blocks(tmp_path, cache):
+    from mvlab.data.synthetic_dataset import SyntheticDatasetSettings, synthetic_dataset
+    from mvlab.models.feature_cache import FeatureCache
+    from mvlab.models.recognition import RecognitionPipeline, dataset_features
+    from mvlab.models.representation import ObjectEncoder
+    from mvlab.models.rgb import ColorHistogramEncoder
+    from mvlab.views import OrthographicSetup, ProjectionSettings
+
+    settings = SyntheticDatasetSettings(categories=("apple",), instances_per_category=1,
+                                        views_per_instance=6, image_size=64)
+    source = synthetic_dataset(settings, cache, progress=False)
+    encoder = ObjectEncoder("rgbd", "max", depth_encoder=MeanDepthEncoder(),
+                            rgb_encoder=ColorHistogramEncoder())
+    pipeline = RecognitionPipeline(OrthographicSetup(), ProjectionSettings(), encoder)
+    fused = dataset_features(source, pipeline, FeatureCache(tmp_path), progress=False)
+    direct = np.stack([pipeline(v.points, v.colors) for v in source])
+    np.testing.assert_allclose(fused, direct, atol=1e-12)

@@ -75,9 +75,25 @@ class RecognitionPipeline:
         return x, timings
 
 
+def single_modality(pipeline: RecognitionPipeline, modality: str) -> RecognitionPipeline:
+    """The same pipeline restricted to one modality block of its encoder."""
+    enc = pipeline.encoder
+    encoder = ObjectEncoder(modality, enc.pooling, depth_encoder=enc.depth_encoder,
+                            rgb_encoder=enc.rgb_encoder, depth_settings=enc.depth_settings)
+    return RecognitionPipeline(pipeline.setup, pipeline.projection, encoder)
+
+
 def dataset_features(source, pipeline: RecognitionPipeline, cache: FeatureCache | None = None,
                      progress: bool = True) -> np.ndarray:
-    """(N, d) representations of every view of ``source``, in its order."""
+    """(N, d) representations of every view of ``source``, in its order.
+
+    RGB-D features are fused from the (cached) depth and RGB features, which is exactly what
+    the RGB-D encoder computes, so a sweep over modalities encodes each view once per block.
+    """
+    if isinstance(pipeline.encoder, ObjectEncoder) and pipeline.encoder.modality == "rgbd":
+        blocks = [dataset_features(source, single_modality(pipeline, m), cache, progress)
+                  for m in ("depth", "rgb")]
+        return np.concatenate([b / len(blocks) for b in blocks], axis=1)
     labels = source.labels()
     view_ids = [view_id for _, _, view_id in labels]
     if len(set(view_ids)) != len(view_ids):
