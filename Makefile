@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.mvlab-installed
 
-.PHONY: run test bench lint clean-venv
+.PHONY: run test bench lint clean-venv grasp-model
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "mvlab needs Python >= 3.11, found " + sys.version'
@@ -27,6 +27,14 @@ bench: $(STAMP)
 		name=$$(basename $$b .py); \
 		$(BIN)/python $$b --json recordings/bench/$$name.json || exit 1; \
 	done
+
+# Grasp labels verified in simulation (two processes on disjoint shards; re-running resumes),
+# then the grasp network trained on them and shipped. Takes about an hour on 2 cores.
+grasp-model: $(STAMP)
+	$(BIN)/mvlab task=grasp_data task.shard_stop=100 hydra.run.dir=recordings/grasp_data/a & \
+	$(BIN)/mvlab task=grasp_data task.shard_start=100 hydra.run.dir=recordings/grasp_data/b & \
+	wait
+	$(BIN)/mvlab task=train_grasp task.output=mvlab/models/weights/grasp_net.pt
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

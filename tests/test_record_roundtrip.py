@@ -90,6 +90,7 @@ def test_every_schema_round_trips(tmp_path, rng):
         )
         rec.log_event("Interaction", INTERACTION, 3_000)
         rec.log_event("mvlab.GraspAttempt", GRASP, 4_000)
+        rec.log_depth(depth, 4_000, topic="/grasp/view", frame_id="ep3/obj1/view0")
         rec.log_event("SceneSpec", SCENE, 500)
         rec.log_event("Episode", EPISODE, 5_000, topic="/episode/summary")
 

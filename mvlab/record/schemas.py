@@ -121,6 +121,7 @@ TOPICS: dict[str, Topic] = {
         Topic(OBJECT_INFO_TOPIC, "mvlab.ObjectInfo", JSON, "identity of an object cloud"),
         Topic(INTERACTION_TOPIC, "mvlab.Interaction", JSON, "teach / ask / correct event"),
         Topic(GRASP_ATTEMPT_TOPIC, "mvlab.GraspAttempt", JSON, "grasp attempt and outcome"),
+        Topic(GRASP_VIEW_TOPIC, "foxglove.RawImage", PROTOBUF, "grasp view, 32FC1 normalised"),
         Topic(SCENE_TOPIC, "mvlab.SceneSpec", JSON, "scene specification"),
         Topic(EPISODE_TOPIC, "mvlab.Episode", JSON, "episode boundary or summary"),
     )
