@@ -100,7 +100,7 @@ class MeanDepthEncoder:
         return np.stack([views.mean(axis=(1, 2)), (views > 0).mean(axis=(1, 2))], axis=1)
 
 
-def test_rgbd_features_fuse_the_cached_modality_blocks(tmp_path, cache):
+def test_rgbd_and_sharpened_features_come_from_cached_plain_blocks(tmp_path, cache):
     from mvlab.data.synthetic_dataset import SyntheticDatasetSettings, synthetic_dataset
     from mvlab.models.feature_cache import FeatureCache
     from mvlab.models.recognition import RecognitionPipeline, dataset_features
@@ -111,9 +111,10 @@ def test_rgbd_features_fuse_the_cached_modality_blocks(tmp_path, cache):
     settings = SyntheticDatasetSettings(categories=("apple",), instances_per_category=1,
                                         views_per_instance=6, image_size=64)
     source = synthetic_dataset(settings, cache, progress=False)
-    encoder = ObjectEncoder("rgbd", "max", depth_encoder=MeanDepthEncoder(),
-                            rgb_encoder=ColorHistogramEncoder())
-    pipeline = RecognitionPipeline(OrthographicSetup(), ProjectionSettings(), encoder)
-    fused = dataset_features(source, pipeline, FeatureCache(tmp_path), progress=False)
-    direct = np.stack([pipeline(v.points, v.colors) for v in source])
-    np.testing.assert_allclose(fused, direct, atol=1e-12)
+    for sharpen in (1.0, 3.0):
+        encoder = ObjectEncoder("rgbd", "max", depth_encoder=MeanDepthEncoder(),
+                                rgb_encoder=ColorHistogramEncoder(), sharpen=sharpen)
+        pipeline = RecognitionPipeline(OrthographicSetup(), ProjectionSettings(), encoder)
+        fused = dataset_features(source, pipeline, FeatureCache(tmp_path), progress=False)
+        direct = np.stack([pipeline(v.points, v.colors) for v in source])
+        np.testing.assert_allclose(fused, direct, atol=1e-12)

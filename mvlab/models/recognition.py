@@ -16,7 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from mvlab.models.feature_cache import FeatureCache
-from mvlab.models.representation import ObjectEncoder
+from mvlab.models.representation import ObjectEncoder, sharpen_rows
 from mvlab.views import ObjectViews, ProjectionSettings, ViewpointSetup, object_views
 
 
@@ -75,11 +75,13 @@ class RecognitionPipeline:
         return x, timings
 
 
-def single_modality(pipeline: RecognitionPipeline, modality: str) -> RecognitionPipeline:
+def single_modality(pipeline: RecognitionPipeline, modality: str,
+                    sharpen: float = 1.0) -> RecognitionPipeline:
     """The same pipeline restricted to one modality block of its encoder."""
     enc = pipeline.encoder
     encoder = ObjectEncoder(modality, enc.pooling, depth_encoder=enc.depth_encoder,
-                            rgb_encoder=enc.rgb_encoder, depth_settings=enc.depth_settings)
+                            rgb_encoder=enc.rgb_encoder, depth_settings=enc.depth_settings,
+                            sharpen=sharpen)
     return RecognitionPipeline(pipeline.setup, pipeline.projection, encoder)
 
 
@@ -87,12 +89,15 @@ def dataset_features(source, pipeline: RecognitionPipeline, cache: FeatureCache 
                      progress: bool = True) -> np.ndarray:
     """(N, d) representations of every view of ``source``, in its order.
 
-    RGB-D features are fused from the (cached) depth and RGB features, which is exactly what
-    the RGB-D encoder computes, so a sweep over modalities encodes each view once per block.
+    The cache holds each modality's plain (unsharpened) block; sharpening and the RGB-D fusion
+    are applied to it, which is exactly what the encoder computes, so a sweep over modalities
+    and sharpening exponents encodes each view once per block.
     """
-    if isinstance(pipeline.encoder, ObjectEncoder) and pipeline.encoder.modality == "rgbd":
-        blocks = [dataset_features(source, single_modality(pipeline, m), cache, progress)
-                  for m in ("depth", "rgb")]
+    enc = pipeline.encoder
+    if isinstance(enc, ObjectEncoder) and (enc.modality == "rgbd" or enc.sharpen != 1.0):
+        modalities = ("depth", "rgb") if enc.modality == "rgbd" else (enc.modality,)
+        blocks = [sharpen_rows(dataset_features(source, single_modality(pipeline, m), cache,
+                                                progress), enc.sharpen) for m in modalities]
         return np.concatenate([b / len(blocks) for b in blocks], axis=1)
     labels = source.labels()
     view_ids = [view_id for _, _, view_id in labels]

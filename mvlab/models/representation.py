@@ -3,9 +3,15 @@
 Per modality the per-view features are pooled over views (:func:`pool_views`), then made a
 probability vector by :func:`to_probability`: shifted by their minimum when any value is
 negative (ReLU/ReLU6 features such as the grasp-net bottleneck and EfficientNet are untouched;
-signed ViT features become non-negative), then L1-normalised. RGB-D is the concatenation of the
-depth and RGB blocks, each scaled by 1/2, so both modalities weigh equally and the whole sums
-to 1, as the naive-Bayes category model expects.
+signed ViT features become non-negative), raised to the power ``sharpen`` and L1-normalised.
+RGB-D is the concatenation of the depth and RGB blocks, each scaled by 1/2, so both modalities
+weigh equally and the whole sums to 1, as the naive-Bayes category model expects.
+
+Why ``sharpen``: the category model scores sum_i x_i log P(x_i | C), a cross-entropy. Dense
+CNN features L1-normalised over ~1000 dimensions are close to uniform, so that term differs
+little between categories and the prior log P(C) decides. Raising the features to a power p > 1
+(a softmax of p log f) concentrates the mass on each object's strongest features; p = 1 is plain
+L1 normalisation.
 """
 
 from __future__ import annotations
@@ -27,27 +33,38 @@ REPRESENTATION_VERSION = "shift-min+l1/blocks-equal"
 DepthEncoderFn = Callable[[np.ndarray], np.ndarray]
 
 
-def to_probability(vector: np.ndarray) -> np.ndarray:
-    """Non-negative, L1-normalised float64 copy of ``vector``; all-equal input -> uniform."""
+def to_probability(vector: np.ndarray, sharpen: float = 1.0) -> np.ndarray:
+    """Non-negative, L1-normalised float64 copy of ``vector`` (to the power ``sharpen``)."""
     v = np.asarray(vector, dtype=np.float64).reshape(-1)
     if v.size == 0:
         raise ValueError("cannot make a probability vector from an empty feature vector")
     if not np.isfinite(v).all():
         raise ValueError("feature vector contains NaN or inf")
+    if not sharpen > 0:
+        raise ValueError(f"sharpen must be a positive exponent, got {sharpen}")
     lowest = v.min()
     if lowest < 0:
         v = v - lowest
+    if sharpen != 1.0:
+        v = (v / max(v.max(), np.finfo(float).tiny)) ** sharpen
     total = v.sum()
     if total <= 0:
         return np.full(v.size, 1.0 / v.size)
     return v / total
 
 
-def fuse_modalities(blocks: list[np.ndarray]) -> np.ndarray:
+def fuse_modalities(blocks: list[np.ndarray], sharpen: float = 1.0) -> np.ndarray:
     """Concatenate per-modality pooled features, each as a probability vector weighted 1/len."""
     if not blocks:
         raise ValueError("no modality blocks to fuse")
-    return np.concatenate([to_probability(b) / len(blocks) for b in blocks])
+    return np.concatenate([to_probability(b, sharpen) / len(blocks) for b in blocks])
+
+
+def sharpen_rows(probabilities: np.ndarray, sharpen: float) -> np.ndarray:
+    """Rows of probability vectors (M, d) re-sharpened: equal to sharpening before normalising."""
+    if sharpen == 1.0:
+        return probabilities
+    return np.stack([to_probability(row, sharpen) for row in probabilities])
 
 
 def _check_features(features: np.ndarray, n_views: int, what: str) -> np.ndarray:
@@ -96,7 +113,8 @@ class ObjectEncoder:
     (``max``, ``avg``, ``append``). A depth encoder without a ``settings`` dict needs
     ``depth_settings`` naming it and its weights, so cache keys change when it does. Which depth
     views to pass (all, or only the best-entropy view as in the paper's RGB-D setup) is the
-    caller's choice. ``last_timings_s`` holds the seconds spent per stage by the latest call.
+    caller's choice. ``sharpen`` is the exponent of :func:`to_probability` for every block.
+    ``last_timings_s`` holds the seconds spent per stage by the latest call.
     """
 
     def __init__(
@@ -106,6 +124,7 @@ class ObjectEncoder:
         depth_encoder: DepthEncoderFn | None = None,
         rgb_encoder: Callable[[np.ndarray], np.ndarray] | None = None,
         depth_settings: Mapping[str, Any] | None = None,
+        sharpen: float = 1.0,
     ) -> None:
         if modality not in MODALITIES:
             raise ValueError(f"unknown modality {modality!r}; choose one of {MODALITIES}")
@@ -120,6 +139,9 @@ class ObjectEncoder:
         self.depth_encoder = depth_encoder if modality != "rgb" else None
         self.rgb_encoder = rgb_encoder if modality != "depth" else None
         self.depth_settings = dict(depth_settings) if depth_settings is not None else None
+        if not sharpen > 0:
+            raise ValueError(f"sharpen must be a positive exponent, got {sharpen}")
+        self.sharpen = float(sharpen)
         self.last_timings_s: dict[str, float] = {}
 
     @property
@@ -128,6 +150,7 @@ class ObjectEncoder:
         return {
             "modality": self.modality,
             "pooling": self.pooling,
+            "sharpen": self.sharpen,
             "representation": REPRESENTATION_VERSION,
             "depth": self._encoder_settings(self.depth_encoder, self.depth_settings, "depth"),
             "rgb": self._encoder_settings(self.rgb_encoder, None, "rgb"),
@@ -165,7 +188,7 @@ class ObjectEncoder:
         if self.rgb_encoder is not None:
             blocks.append(self._pooled("rgb", self.rgb_encoder, rgb_views, 4))
         start = time.perf_counter()
-        representation = fuse_modalities(blocks)
+        representation = fuse_modalities(blocks, self.sharpen)
         self.last_timings_s["fuse"] = time.perf_counter() - start
         return representation
 

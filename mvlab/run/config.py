@@ -64,6 +64,7 @@ class ModalityConfig:
     rgb_encoder: RGBEncoderName = RGBEncoderName.efficientnet_lite0
     rgb_resolution: int = 112  # encoder input side, pixels
     vit_model: str = ""  # local directory or Hugging Face id already in the user's cache
+    sharpen: float = 5.0  # exponent applied before L1 normalisation (1 = plain L1)
 
 
 @dataclass
