@@ -1,4 +1,4 @@
-# 20 views around Z, elevated by 30 degrees (the paper's best depth orbit)
+# 12 views around Z, elevated by 30 degrees (the paper's RGB orbit; its depth orbit used 20)
 setup: orbit
-azimuths: 20
+azimuths: 12
 elevation_deg: 30.0

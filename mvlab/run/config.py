@@ -134,7 +134,10 @@ class OpenEndedTask:
     name: str = "open_ended"
     agent: AgentName = AgentName.category_model
     representation: RepresentationName = RepresentationName.learned
-    alpha: float = 1.0  # Laplace smoothing of the category model
+    # Laplace smoothing of the category model. The model's own default is 1, but with
+    # probability-vector features over d ~ 1000 dimensions alpha = 1 outweighs every
+    # accumulated value (a_ik <= n_k): the likelihood flattens and the prior decides (README).
+    alpha: float = 1e-6
 
 
 @dataclass
@@ -146,7 +149,7 @@ class OfflineCVTask:
     by_instance: bool = False  # keep each instance's views in one fold
     agent: AgentName = AgentName.category_model
     representation: RepresentationName = RepresentationName.learned
-    alpha: float = 1.0
+    alpha: float = 1e-6  # as for open_ended
 
 
 @dataclass
