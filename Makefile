@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.mvlab-installed
 
-.PHONY: run test bench lint clean-venv grasp-model
+.PHONY: run test bench lint clean-venv grasp-model recognition-table
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "mvlab needs Python >= 3.11, found " + sys.version'
@@ -15,8 +15,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
+# The default task (open_ended) as a quick session: 10 categories, one experiment.
+RUN_ARGS ?= dataset.categories=10 experiments=1
+
 run: $(STAMP)
-	$(BIN)/mvlab
+	$(BIN)/mvlab $(RUN_ARGS)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
@@ -35,6 +38,17 @@ grasp-model: $(STAMP)
 	$(BIN)/mvlab task=grasp_data task.shard_start=100 hydra.run.dir=recordings/grasp_data/b & \
 	wait
 	$(BIN)/mvlab task=train_grasp task.output=mvlab/models/weights/grasp_net.pt
+
+# The open-ended table of the README: 3 view setups x 3 modalities, 10 experiments each, plus
+# the baselines (GOOD-like descriptor with the same category model; nearest-neighbour learner).
+TABLE := recordings/table
+recognition-table: $(STAMP)
+	$(BIN)/mvlab -m task=open_ended views=orthographic,orbit,sphere modality=depth,rgb,rgbd \
+		hydra.sweep.dir=$(TABLE)/learned
+	$(BIN)/mvlab -m task=open_ended task.representation=good hydra.sweep.dir=$(TABLE)/good
+	$(BIN)/mvlab -m task=open_ended task.agent=nearest_neighbour views=orthographic,sphere \
+		modality=rgbd hydra.sweep.dir=$(TABLE)/nearest_neighbour
+	$(BIN)/python -m analysis.open_ended_table $(TABLE) -o $(TABLE)/open_ended.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
