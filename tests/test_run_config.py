@@ -63,5 +63,5 @@ def test_bad_group_option_lists_available_options():
 
 def test_views_options_are_typed():
     cfg = _compose("views=sphere")
-    assert OmegaConf.to_container(cfg.views)["azimuths"] == 5
+    assert OmegaConf.to_container(cfg.views)["azimuths"] == 4
     assert _compose("views=orbit").views.azimuths == 12

@@ -1,4 +1,5 @@
-# 5 azimuths x 4 elevation levels = 20 views (the paper's RGB sphere; its depth sphere used 7 x 4)
+# 4 azimuths x 3 elevation levels (-60, 0, 60 degrees) = 12 views, as many as the orbit, so the
+# two setups differ only in where the cameras sit (the paper's best: 7 x 4 depth, 5 x 4 RGB)
 setup: sphere
-azimuths: 5
-elevations: 4
+azimuths: 4
+elevations: 3
