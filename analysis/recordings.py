@@ -17,12 +17,11 @@ from mvlab.record import Recording
 
 
 def run_dirs(roots: Iterable[str | Path]) -> list[Path]:
-    """Every directory holding a ``session.mcap`` under the given roots (sorted)."""
+    """Every finished run (``session.mcap`` and ``summary.json``) under the given roots."""
     found: set[Path] = set()
     for root in map(Path, roots):
-        if (root / "session.mcap").is_file():
-            found.add(root)
-        found.update(p.parent for p in root.rglob("session.mcap"))
+        found.update(p.parent for p in [root / "session.mcap", *root.rglob("session.mcap")]
+                     if p.is_file() and (p.parent / "summary.json").is_file())
     return sorted(found)
 
 

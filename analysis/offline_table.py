@@ -1,0 +1,63 @@
+"""The offline cross-validation table (paper Table II) from recorded offline_cv runs, as markdown.
+
+    .venv/bin/python -m analysis.offline_table recordings/table [-o offline.md]
+
+One row per run: view setup, number of views, modality, pooling, instance accuracy, average
+class accuracy and computation time per object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pandas as pd
+
+from analysis.recordings import run_config, run_dirs
+
+
+def offline_runs(runs: list[Path]) -> pd.DataFrame:
+    rows = []
+    for run in runs:
+        summary_file = run / "summary.json"
+        cfg = run_config(run)
+        if cfg["task"]["name"] != "offline_cv":
+            continue
+        summary = json.loads(summary_file.read_text())
+        if summary.get("status") != "ok":
+            continue
+        setup = summary["representation"]["setup"]
+        views = {"OrthographicSetup": 3}.get(setup["name"]) or setup["azimuths"] * setup.get(
+            "elevations", 1)
+        modality = cfg["modality"]["name"]
+        if cfg["task"]["representation"] == "good":
+            modality = "GOOD-like"
+        elif modality != "depth":
+            m = cfg["modality"]
+            modality += f" ({m['rgb_encoder']}, {m['rgb_resolution']} px)"
+        rows.append({"setup": cfg["views"]["setup"], "views": views, "modality": modality,
+                     "pooling": cfg["pooling"], "sharpen": cfg["modality"]["sharpen"],
+                     "alpha": cfg["task"]["alpha"], "folds": cfg["task"]["folds"],
+                     "instance accuracy": round(summary["instance_accuracy"], 4),
+                     "class accuracy": round(summary["class_accuracy"], 4),
+                     "seconds / object": round(summary["seconds_per_object"], 4)})
+    return pd.DataFrame(rows).sort_values(["modality", "views"]).reset_index(drop=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("roots", nargs="+", type=Path)
+    parser.add_argument("-o", "--output", type=Path)
+    args = parser.parse_args()
+    table = offline_runs(run_dirs(args.roots))
+    if table.empty:
+        raise SystemExit(f"no offline_cv recordings under {[str(r) for r in args.roots]}")
+    markdown = table.to_markdown(index=False)
+    print(markdown)
+    if args.output:
+        args.output.write_text(markdown + "\n")
+
+
+if __name__ == "__main__":
+    main()
