@@ -118,3 +118,32 @@ def test_rgbd_and_sharpened_features_come_from_cached_plain_blocks(tmp_path, cac
         fused = dataset_features(source, pipeline, FeatureCache(tmp_path), progress=False)
         direct = np.stack([pipeline(v.points, v.colors) for v in source])
         np.testing.assert_allclose(fused, direct, atol=1e-12)
+
+
+def write_washington(root: Path, rng: np.random.Generator) -> None:
+    """A tiny Washington RGB-D layout: 2 categories x 2 instances x 1 video x 8 frames."""
+    from mvlab.data.pcd import pack_rgb, write_pcd
+
+    shapes = {"ball": (0.04, 0.04, 0.04), "marker": (0.01, 0.01, 0.07)}
+    colours = {"ball": (200, 40, 40), "marker": (30, 60, 200)}
+    for category, half in shapes.items():
+        for instance in (1, 2):
+            folder = root / category / f"{category}_{instance}"
+            folder.mkdir(parents=True)
+            for frame in range(1, 9):
+                xyz = rng.normal(size=(600, 3)) * half
+                rgb = np.tile(colours[category], (600, 1)) + rng.integers(0, 20, (600, 3))
+                write_pcd(folder / f"{category}_{instance}_1_{frame}.pcd", {
+                    "x": xyz[:, 0].astype(np.float32), "y": xyz[:, 1].astype(np.float32),
+                    "z": xyz[:, 2].astype(np.float32), "rgb": pack_rgb(rgb.astype(np.uint8)),
+                    "imX": np.zeros(600, np.int32), "imY": np.zeros(600, np.int32)})
+
+
+def test_washington_layout_runs_through_the_same_pipeline(tmp_path, rng):
+    root = tmp_path / "rgbd-dataset"
+    write_washington(root, rng)
+    common = ["dataset=washington", f"dataset.root={root}", "dataset.frame_stride=1", *FAST_RGB]
+    cv = mvlab(tmp_path / "cv", tmp_path / "cache", "task=offline_cv", "task.folds=2", *common)
+    assert cv["views"] == 32 and cv["categories"] == 2 and cv["instance_accuracy"] == 1.0
+    oe = mvlab(tmp_path / "oe", tmp_path / "cache", "task=open_ended", "experiments=1", *common)
+    assert oe["experiments"][0]["alc"] == 2
