@@ -46,9 +46,12 @@ recognition-table: $(STAMP)
 	$(BIN)/mvlab -m task=open_ended views=orthographic,orbit,sphere modality=depth,rgb,rgbd \
 		hydra.sweep.dir=$(TABLE)/learned
 	$(BIN)/mvlab -m task=open_ended task.representation=good hydra.sweep.dir=$(TABLE)/good
-	$(BIN)/mvlab -m task=open_ended task.agent=nearest_neighbour views=orthographic,sphere \
-		modality=rgbd hydra.sweep.dir=$(TABLE)/nearest_neighbour
+	$(BIN)/mvlab -m task=open_ended task.agent=nearest_neighbour views=orthographic \
+		modality=rgb,rgbd hydra.sweep.dir=$(TABLE)/nearest_neighbour
+	$(BIN)/mvlab -m task=offline_cv views=orthographic,orbit,sphere modality=depth,rgb,rgbd \
+		hydra.sweep.dir=$(TABLE)/offline
 	$(BIN)/python -m analysis.open_ended_table $(TABLE) -o $(TABLE)/open_ended.md
+	$(BIN)/python -m analysis.offline_table $(TABLE) -o $(TABLE)/offline.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
