@@ -8,13 +8,12 @@ class accuracy and computation time per object.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import pandas as pd
 
-from analysis.recordings import run_config, run_dirs
+from analysis.recordings import markdown_cli, run_config
 
 
 def offline_runs(runs: list[Path]) -> pd.DataFrame:
@@ -46,17 +45,7 @@ def offline_runs(runs: list[Path]) -> pd.DataFrame:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("roots", nargs="+", type=Path)
-    parser.add_argument("-o", "--output", type=Path)
-    args = parser.parse_args()
-    table = offline_runs(run_dirs(args.roots))
-    if table.empty:
-        raise SystemExit(f"no offline_cv recordings under {[str(r) for r in args.roots]}")
-    markdown = table.to_markdown(index=False)
-    print(markdown)
-    if args.output:
-        args.output.write_text(markdown + "\n")
+    markdown_cli(__doc__.splitlines()[0], "offline_cv", offline_runs)
 
 
 if __name__ == "__main__":

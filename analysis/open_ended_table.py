@@ -9,12 +9,9 @@ experiments, plus how many experiments learned every category.
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
-
 import pandas as pd
 
-from analysis.recordings import approach_name, open_ended_runs, run_dirs
+from analysis.recordings import approach_name, markdown_cli, open_ended_runs
 
 METRICS = [("qci", "#QCI"), ("alc", "ALC"), ("aic", "AIC"), ("gca", "GCA"), ("apa", "APA")]
 
@@ -34,17 +31,7 @@ def table(experiments: pd.DataFrame) -> pd.DataFrame:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("roots", nargs="+", type=Path)
-    parser.add_argument("-o", "--output", type=Path)
-    args = parser.parse_args()
-    experiments = open_ended_runs(run_dirs(args.roots))
-    if experiments.empty:
-        raise SystemExit(f"no open_ended recordings under {[str(r) for r in args.roots]}")
-    markdown = table(experiments).to_markdown(index=False)
-    print(markdown)
-    if args.output:
-        args.output.write_text(markdown + "\n")
+    markdown_cli(__doc__.splitlines()[0], "open_ended", lambda runs: table(open_ended_runs(runs)))
 
 
 if __name__ == "__main__":

@@ -6,7 +6,8 @@ it recorded; nothing here trusts ``summary.json`` for figures that the recording
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import argparse
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import pandas as pd
@@ -62,3 +63,18 @@ def approach_name(row: pd.Series) -> str:
     rgb = f" ({row['rgb_encoder']})" if row["modality"] != "depth" else ""
     name = f"{row['modality']}{rgb} {row['setup']} {row['pooling']}"
     return name if row["agent"] == "category_model" else f"{name} + {row['agent']}"
+
+
+def markdown_cli(description: str, task: str, build: Callable[[list[Path]], pd.DataFrame]) -> None:
+    """Command line of a table script: run roots in, markdown table out (and -o FILE)."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("roots", nargs="+", type=Path)
+    parser.add_argument("-o", "--output", type=Path)
+    args = parser.parse_args()
+    table = build(run_dirs(args.roots))
+    if table.empty:
+        raise SystemExit(f"no {task} recordings under {[str(r) for r in args.roots]}")
+    markdown = table.to_markdown(index=False)
+    print(markdown)
+    if args.output:
+        args.output.write_text(markdown + "\n")
