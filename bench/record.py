@@ -148,27 +148,13 @@ def write_bare(path: Path, payload: Payload) -> int:
             t = frame * FRAME_NS
             rgb = payload.rgb[frame % DISTINCT_FRAMES]
             depth = payload.depth[frame % DISTINCT_FRAMES]
-            h, w = depth.shape
-            image = RawImage(
-                timestamp=_stamp(t),
-                frame_id="camera",
-                width=w,
-                height=h,
-                encoding="rgb8",
-                step=3 * w,
-                data=rgb.tobytes(),
-            )
-            add("/camera/rgb", image.SerializeToString(), t)
-            image = RawImage(
-                timestamp=_stamp(t),
-                frame_id="camera",
-                width=w,
-                height=h,
-                encoding="32FC1",
-                step=4 * w,
-                data=depth.tobytes(),
-            )
-            add("/camera/depth", image.SerializeToString(), t)
+            for topic, pixels, encoding in (("/camera/rgb", rgb, "rgb8"),
+                                            ("/camera/depth", depth, "32FC1")):
+                image = RawImage(timestamp=_stamp(t), frame_id="camera",
+                                 width=pixels.shape[1], height=pixels.shape[0],
+                                 encoding=encoding, step=pixels.nbytes // pixels.shape[0],
+                                 data=pixels.tobytes())
+                add(topic, image.SerializeToString(), t)
             tf = FrameTransform(
                 timestamp=_stamp(t),
                 parent_frame_id="world",

@@ -102,16 +102,7 @@ def encode_rgb(image: np.ndarray, log_time: int, frame_id: str) -> RawImage:
     """RawImage ``rgb8`` from an HxWx3 uint8 array."""
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
         raise ValueError(f"RGB image must be HxWx3 uint8, got shape {image.shape} {image.dtype}")
-    height, width = image.shape[:2]
-    return RawImage(
-        timestamp=timestamp(log_time),
-        frame_id=frame_id,
-        width=width,
-        height=height,
-        encoding=RGB_ENCODING,
-        step=3 * width,
-        data=np.ascontiguousarray(image).tobytes(),
-    )
+    return _raw_image(np.ascontiguousarray(image), log_time, frame_id, RGB_ENCODING)
 
 
 def encode_depth(depth_m: np.ndarray, log_time: int, frame_id: str) -> RawImage:
@@ -120,15 +111,21 @@ def encode_depth(depth_m: np.ndarray, log_time: int, frame_id: str) -> RawImage:
         raise ValueError(
             f"depth must be HxW float metres, got shape {depth_m.shape} {depth_m.dtype}"
         )
-    height, width = depth_m.shape
+    return _raw_image(np.ascontiguousarray(depth_m, dtype="<f4"), log_time, frame_id,
+                      DEPTH_ENCODING)
+
+
+def _raw_image(pixels: np.ndarray, log_time: int, frame_id: str, encoding: str) -> RawImage:
+    """RawImage of a C-contiguous HxW(xC) array; one row is width x pixel bytes."""
+    height, width = pixels.shape[:2]
     return RawImage(
         timestamp=timestamp(log_time),
         frame_id=frame_id,
         width=width,
         height=height,
-        encoding=DEPTH_ENCODING,
-        step=4 * width,
-        data=np.ascontiguousarray(depth_m, dtype="<f4").tobytes(),
+        encoding=encoding,
+        step=pixels.nbytes // height,
+        data=pixels.tobytes(),
     )
 
 
