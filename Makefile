@@ -39,17 +39,19 @@ grasp-model: $(STAMP)
 	wait
 	$(BIN)/mvlab task=train_grasp task.output=mvlab/models/weights/grasp_net.pt
 
-# The open-ended table of the README: 3 view setups x 3 modalities, 10 experiments each, plus
-# the baselines (GOOD-like descriptor with the same category model; nearest-neighbour learner).
+# The open-ended table of the README: 3 view setups x 3 modalities x 2 poolings, 10 experiments
+# each, plus the baselines (GOOD-like descriptor with the category model and with the
+# nearest-neighbour learner; the nearest-neighbour learner on the learned features), and the
+# offline 10-fold table. Each view is encoded once per encoder: the poolings share the cache.
 TABLE := recordings/table
+SETUPS := views=orthographic,orbit,sphere modality=depth,rgb,rgbd pooling=max,append
 recognition-table: $(STAMP)
-	$(BIN)/mvlab -m task=open_ended views=orthographic,orbit,sphere modality=depth,rgb,rgbd \
-		hydra.sweep.dir=$(TABLE)/learned
-	$(BIN)/mvlab -m task=open_ended task.representation=good hydra.sweep.dir=$(TABLE)/good
+	$(BIN)/mvlab -m task=open_ended $(SETUPS) hydra.sweep.dir=$(TABLE)/learned
+	$(BIN)/mvlab -m task=open_ended task.representation=good \
+		task.agent=category_model,nearest_neighbour hydra.sweep.dir=$(TABLE)/good
 	$(BIN)/mvlab -m task=open_ended task.agent=nearest_neighbour views=orthographic \
-		modality=rgb,rgbd hydra.sweep.dir=$(TABLE)/nearest_neighbour
-	$(BIN)/mvlab -m task=offline_cv views=orthographic,orbit,sphere modality=depth,rgb,rgbd \
-		hydra.sweep.dir=$(TABLE)/offline
+		modality=rgb,rgbd pooling=append hydra.sweep.dir=$(TABLE)/nearest_neighbour
+	$(BIN)/mvlab -m task=offline_cv $(SETUPS) hydra.sweep.dir=$(TABLE)/offline
 	$(BIN)/python -m analysis.open_ended_table $(TABLE) -o $(TABLE)/open_ended.md
 	$(BIN)/python -m analysis.offline_table $(TABLE) -o $(TABLE)/offline.md
 

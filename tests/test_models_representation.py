@@ -145,11 +145,11 @@ def test_cached_representation(tmp_path, rng):
 
 
 def test_sharpening_concentrates_mass_and_commutes_with_normalisation():
-    from mvlab.models.representation import sharpen_rows
+    from mvlab.models.representation import probability_rows
 
     features = np.array([1.0, 2.0, 4.0])
     sharp = to_probability(features, sharpen=2.0)
     np.testing.assert_allclose(sharp, np.array([1.0, 4.0, 16.0]) / 21.0)
-    np.testing.assert_allclose(sharpen_rows(to_probability(features)[None], 2.0)[0], sharp)
+    np.testing.assert_allclose(probability_rows(to_probability(features)[None], 2.0)[0], sharp)
     with pytest.raises(ValueError, match="sharpen"):
         to_probability(features, sharpen=0.0)

@@ -90,17 +90,18 @@ def test_depth_modality_uses_the_grasp_checkpoint(tmp_path, cache):
     assert summary["representation"]["encoder"]["depth"]["name"] == "grasp_net"
 
 
-
 class MeanDepthEncoder:
-    """A tiny depth encoder: mean and fill of each view (2 features)."""
+    """A tiny depth encoder: mean and fill of each view (2 features); counts its calls."""
 
     settings = {"name": "mean-fill"}
+    calls = 0
 
     def __call__(self, views: np.ndarray) -> np.ndarray:
+        MeanDepthEncoder.calls += 1
         return np.stack([views.mean(axis=(1, 2)), (views > 0).mean(axis=(1, 2))], axis=1)
 
 
-def test_rgbd_and_sharpened_features_come_from_cached_plain_blocks(tmp_path, cache):
+def test_modality_pooling_and_sharpening_sweeps_encode_each_view_once(tmp_path, cache):
     from mvlab.data.synthetic_dataset import SyntheticDatasetSettings, synthetic_dataset
     from mvlab.models.feature_cache import FeatureCache
     from mvlab.models.recognition import RecognitionPipeline, dataset_features
@@ -111,13 +112,19 @@ def test_rgbd_and_sharpened_features_come_from_cached_plain_blocks(tmp_path, cac
     settings = SyntheticDatasetSettings(categories=("apple",), instances_per_category=1,
                                         views_per_instance=6, image_size=64)
     source = synthetic_dataset(settings, cache, progress=False)
-    for sharpen in (1.0, 3.0):
-        encoder = ObjectEncoder("rgbd", "max", depth_encoder=MeanDepthEncoder(),
-                                rgb_encoder=ColorHistogramEncoder(), sharpen=sharpen)
-        pipeline = RecognitionPipeline(OrthographicSetup(), ProjectionSettings(), encoder)
-        fused = dataset_features(source, pipeline, FeatureCache(tmp_path), progress=False)
-        direct = np.stack([pipeline(v.points, v.colors) for v in source])
-        np.testing.assert_allclose(fused, direct, atol=1e-12)
+    MeanDepthEncoder.calls = 0
+    for modality in ("depth", "rgbd"):
+        for pooling in ("max", "avg", "append"):
+            for sharpen in (1.0, 3.0):
+                encoder = ObjectEncoder(modality, pooling, depth_encoder=MeanDepthEncoder(),
+                                        rgb_encoder=ColorHistogramEncoder(), sharpen=sharpen)
+                pipeline = RecognitionPipeline(OrthographicSetup(), ProjectionSettings(), encoder)
+                fused = dataset_features(source, pipeline, FeatureCache(tmp_path),
+                                         progress=False)
+                direct = np.stack([pipeline(v.points, v.colors) for v in source])
+                np.testing.assert_allclose(fused, direct, atol=1e-12)
+    # 6 views encoded once for the cache, then once per direct call (2 x 3 x 2 sweeps)
+    assert MeanDepthEncoder.calls == 6 + 12 * 6
 
 
 def write_washington(root: Path, rng: np.random.Generator) -> None:

@@ -13,14 +13,17 @@ POOLINGS = ("max", "avg", "append")
 
 
 def pool_views(features: np.ndarray, pooling: str) -> np.ndarray:
-    """(V, d) per-view features -> (d,) for ``max``/``avg`` or (V * d,) for ``append``."""
+    """(V, d) per-view features -> (d,) for ``max``/``avg`` or (V * d,) for ``append``; a stack
+    (M, V, d) of M objects gives (M, d) or (M, V * d)."""
     features = np.asarray(features)
-    if features.ndim != 2 or features.shape[0] == 0:
-        raise ValueError(f"view features must have shape (V, d) with V >= 1, got {features.shape}")
+    if features.ndim not in (2, 3) or features.shape[-2] == 0:
+        raise ValueError(
+            f"view features must have shape (V, d) or (M, V, d) with V >= 1, got {features.shape}"
+        )
     if pooling == "max":
-        return features.max(axis=0)
+        return features.max(axis=-2)
     if pooling == "avg":
-        return features.mean(axis=0)
+        return features.mean(axis=-2)
     if pooling == "append":
-        return features.reshape(-1)
+        return features.reshape(*features.shape[:-2], -1)
     raise ValueError(f"unknown view pooling {pooling!r}; choose one of {POOLINGS}")

@@ -16,7 +16,8 @@ import numpy as np
 from tqdm import tqdm
 
 from mvlab.models.feature_cache import FeatureCache
-from mvlab.models.representation import ObjectEncoder, sharpen_rows
+from mvlab.models.pooling import pool_views
+from mvlab.models.representation import ObjectEncoder, fuse_modalities
 from mvlab.views import ObjectViews, ProjectionSettings, ViewpointSetup, object_views
 
 
@@ -75,46 +76,58 @@ class RecognitionPipeline:
         return x, timings
 
 
-def single_modality(pipeline: RecognitionPipeline, modality: str,
-                    sharpen: float = 1.0) -> RecognitionPipeline:
-    """The same pipeline restricted to one modality block of its encoder."""
-    enc = pipeline.encoder
-    encoder = ObjectEncoder(modality, enc.pooling, depth_encoder=enc.depth_encoder,
-                            rgb_encoder=enc.rgb_encoder, depth_settings=enc.depth_settings,
-                            sharpen=sharpen)
-    return RecognitionPipeline(pipeline.setup, pipeline.projection, encoder)
-
-
 def dataset_features(source, pipeline: RecognitionPipeline, cache: FeatureCache | None = None,
                      progress: bool = True) -> np.ndarray:
     """(N, d) representations of every view of ``source``, in its order.
 
-    The cache holds each modality's plain (unsharpened) block; sharpening and the RGB-D fusion
-    are applied to it, which is exactly what the encoder computes, so a sweep over modalities
-    and sharpening exponents encodes each view once per block.
+    For an ``ObjectEncoder`` the cache holds each modality's raw per-view encoder outputs;
+    pooling, sharpening and the RGB-D fusion are applied to them, which is exactly what the
+    encoder computes, so a sweep over modalities, poolings and sharpening exponents runs each
+    encoder once per view. A cloud encoder's descriptors are cached as they are.
     """
-    enc = pipeline.encoder
-    if isinstance(enc, ObjectEncoder) and (enc.modality == "rgbd" or enc.sharpen != 1.0):
-        modalities = ("depth", "rgb") if enc.modality == "rgbd" else (enc.modality,)
-        blocks = [sharpen_rows(dataset_features(source, single_modality(pipeline, m), cache,
-                                                progress), enc.sharpen) for m in modalities]
-        return np.concatenate([b / len(blocks) for b in blocks], axis=1)
     labels = source.labels()
     view_ids = [view_id for _, _, view_id in labels]
     if len(set(view_ids)) != len(view_ids):
         raise ValueError(f"dataset {source.key}: view ids are not unique")
+    enc = pipeline.encoder
+    if not isinstance(enc, ObjectEncoder):
+        return _cached_rows(source, view_ids, pipeline.settings, cache, progress, "features",
+                            lambda view: pipeline(view.points, view.colors))
+    blocks = [pool_views(view_features(source, pipeline, role, cache, progress), enc.pooling)
+              for role in enc.roles]
+    return fuse_modalities(blocks, enc.sharpen)
 
+
+def view_features(source, pipeline: RecognitionPipeline, role: str,
+                  cache: FeatureCache | None = None, progress: bool = True) -> np.ndarray:
+    """(N, V, d) float32 raw outputs of the pipeline's ``role`` (depth | rgb) view encoder."""
+    enc = pipeline.encoder
+    encoder = {"depth": enc.depth_encoder, "rgb": enc.rgb_encoder}[role]
+    key = {"setup": pipeline.settings["setup"], "projection": pipeline.settings["projection"],
+           "views": role, "encoder": enc.settings[role], "stage": "per-view"}
+
+    def encode(view) -> np.ndarray:
+        batch = pipeline.views(view.points, view.colors).recognition
+        return np.asarray(encoder(batch.depth if role == "depth" else batch.rgb),
+                          dtype=np.float32).reshape(-1)
+
+    view_ids = [view_id for _, _, view_id in source.labels()]
+    rows = _cached_rows(source, view_ids, key, cache, progress, f"{role} views", encode)
+    return rows.reshape(len(view_ids), pipeline.setup.view_count, -1)
+
+
+def _cached_rows(source, view_ids, key, cache, progress, desc, compute_one) -> np.ndarray:
     def compute(positions: list[int]) -> np.ndarray:
         wanted = set(positions)
         rows = []
-        bar = tqdm(total=len(positions), desc="features", unit="view", disable=not progress)
+        bar = tqdm(total=len(positions), desc=desc, unit="view", disable=not progress)
         for i, view in enumerate(source):
             if i in wanted:
-                rows.append(pipeline(view.points, view.colors))
+                rows.append(compute_one(view))
                 bar.update()
         bar.close()
         return np.stack(rows)
 
     if cache is None:
-        return compute(list(range(len(labels))))
-    return cache.get_or_compute_many(pipeline.settings, f"ds-{source.key}", view_ids, compute)
+        return compute(list(range(len(view_ids))))
+    return cache.get_or_compute_many(key, f"ds-{source.key}", view_ids, compute)

@@ -33,45 +33,52 @@ REPRESENTATION_VERSION = "shift-min+l1/blocks-equal"
 DepthEncoderFn = Callable[[np.ndarray], np.ndarray]
 
 
-def to_probability(vector: np.ndarray, sharpen: float = 1.0) -> np.ndarray:
-    """Non-negative, L1-normalised float64 copy of ``vector`` (to the power ``sharpen``)."""
-    v = np.asarray(vector, dtype=np.float64).reshape(-1)
-    if v.size == 0:
-        raise ValueError("cannot make a probability vector from an empty feature vector")
+def probability_rows(rows: np.ndarray, sharpen: float = 1.0) -> np.ndarray:
+    """(M, d) features -> (M, d) float64 probability vectors, row by row: shifted by the row
+    minimum when it is negative, scaled by the row maximum and raised to ``sharpen`` (when it is
+    not 1), then L1-normalised; an all-zero row becomes uniform."""
+    v = np.array(rows, dtype=np.float64, ndmin=2)
+    if v.ndim != 2 or v.shape[1] == 0:
+        raise ValueError(f"cannot make probability vectors from features of shape {v.shape}")
     if not np.isfinite(v).all():
         raise ValueError("feature vector contains NaN or inf")
     if not sharpen > 0:
         raise ValueError(f"sharpen must be a positive exponent, got {sharpen}")
-    lowest = v.min()
-    if lowest < 0:
-        v = v - lowest
+    lowest = v.min(axis=1, keepdims=True)
+    v -= np.minimum(lowest, 0.0)
     if sharpen != 1.0:
-        v = (v / max(v.max(), np.finfo(float).tiny)) ** sharpen
-    total = v.sum()
-    if total <= 0:
-        return np.full(v.size, 1.0 / v.size)
+        v /= np.maximum(v.max(axis=1, keepdims=True), np.finfo(float).tiny)
+        v **= sharpen
+    total = v.sum(axis=1, keepdims=True)
+    empty = total[:, 0] <= 0
+    v[empty] = 1.0 / v.shape[1]
+    total[empty] = 1.0
     return v / total
 
 
+def to_probability(vector: np.ndarray, sharpen: float = 1.0) -> np.ndarray:
+    """Non-negative, L1-normalised float64 copy of ``vector`` (to the power ``sharpen``)."""
+    v = np.asarray(vector).reshape(-1)
+    if v.size == 0:
+        raise ValueError("cannot make a probability vector from an empty feature vector")
+    return probability_rows(v[None], sharpen)[0]
+
+
 def fuse_modalities(blocks: list[np.ndarray], sharpen: float = 1.0) -> np.ndarray:
-    """Concatenate per-modality pooled features, each as a probability vector weighted 1/len."""
+    """Concatenate per-modality pooled features, each as a probability vector weighted 1/len;
+    ``blocks`` are (d_m,) vectors or (M, d_m) rows of M objects."""
     if not blocks:
         raise ValueError("no modality blocks to fuse")
-    return np.concatenate([to_probability(b, sharpen) / len(blocks) for b in blocks])
-
-
-def sharpen_rows(probabilities: np.ndarray, sharpen: float) -> np.ndarray:
-    """Rows of probability vectors (M, d) re-sharpened: equal to sharpening before normalising."""
-    if sharpen == 1.0:
-        return probabilities
-    return np.stack([to_probability(row, sharpen) for row in probabilities])
+    if np.ndim(blocks[0]) == 1:
+        return np.concatenate([to_probability(b, sharpen) / len(blocks) for b in blocks])
+    return np.concatenate([probability_rows(b, sharpen) / len(blocks) for b in blocks], axis=1)
 
 
 def _check_features(features: np.ndarray, n_views: int, what: str) -> np.ndarray:
     features = np.asarray(features)
     if features.ndim != 2 or features.shape[0] != n_views:
         raise ValueError(f"{what} must return ({n_views}, d) features, got {features.shape}")
-    return features
+    return features.astype(np.float32, copy=False)  # as the feature cache stores them
 
 
 class DepthNetEncoder:
@@ -155,6 +162,11 @@ class ObjectEncoder:
             "depth": self._encoder_settings(self.depth_encoder, self.depth_settings, "depth"),
             "rgb": self._encoder_settings(self.rgb_encoder, None, "rgb"),
         }
+
+    @property
+    def roles(self) -> tuple[str, ...]:
+        """The view encoders this modality uses, in block order: depth, then rgb."""
+        return {"depth": ("depth",), "rgb": ("rgb",), "rgbd": ("depth", "rgb")}[self.modality]
 
     @property
     def name(self) -> str:

@@ -54,6 +54,7 @@ class ViewsConfig:
     recognition_resolution: int = 64  # k for scale-invariant recognition views, pixels
     grasp_resolution: int = 64  # k for fixed-size grasp views, pixels
     grasp_side_m: float = 0.45  # l_g, side of the grasp projection plane, metres
+    hole_radius: int = 2  # widest gap filled in RGB recognition views, pixels (0: none)
 
 
 @dataclass

@@ -52,7 +52,8 @@ def projection_of(cfg: DictConfig):
 
     return ProjectionSettings(recognition_resolution=cfg.views.recognition_resolution,
                               grasp_resolution=cfg.views.grasp_resolution,
-                              grasp_side_m=cfg.views.grasp_side_m)
+                              grasp_side_m=cfg.views.grasp_side_m,
+                              hole_radius=cfg.views.hole_radius)
 
 
 def depth_encoder(cfg: DictConfig):

@@ -20,6 +20,7 @@ import numpy as np
 from mvlab.views.cloud import finite_cloud
 from mvlab.views.entropy import best_view
 from mvlab.views.frame import SIGN_MARGIN, ObjectFrame, frame_and_local_points
+from mvlab.views.holes import fill_rgb_holes
 from mvlab.views.projection import ViewBatch, ZBuffer, pixel_affine
 from mvlab.views.viewpoints import ViewpointSetup, camera_rotations
 
@@ -29,18 +30,21 @@ CHUNK_POINTS = 1 << 15
 
 @dataclass(frozen=True)
 class ProjectionSettings:
-    """Image resolutions (pixels) of both view kinds, grasp plane side l_g (metres), sign margin."""
+    """Image resolutions (pixels) of both view kinds, grasp plane side l_g (metres), sign margin,
+    and the widest gap (pixels) :func:`fill_rgb_holes` closes in RGB recognition views (0: none)."""
 
     recognition_resolution: int = 64
     grasp_resolution: int = 64
     grasp_side_m: float = 0.45
     sign_margin: float = SIGN_MARGIN
+    hole_radius: int = 2
 
     def __post_init__(self) -> None:
-        for field in ("recognition_resolution", "grasp_resolution"):
+        for field in ("recognition_resolution", "grasp_resolution", "hole_radius"):
             value = getattr(self, field)
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-                raise ValueError(f"projection settings: {field} must be a positive integer")
+            lowest = 0 if field == "hole_radius" else 1
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lowest:
+                raise ValueError(f"projection settings: {field} must be an integer >= {lowest}")
         if not np.isfinite(self.grasp_side_m) or self.grasp_side_m <= 0:
             raise ValueError(
                 f"projection settings: grasp_side_m must be positive, got {self.grasp_side_m}"
@@ -107,7 +111,8 @@ def object_views(
     return ObjectViews(
         frame=frame,
         setup=setup,
-        recognition=_batch(frame, rotations, recognition, rgb, near_p, far_p),
+        recognition=_batch(frame, rotations, recognition, rgb, near_p, far_p,
+                           settings.hole_radius),
         grasp=_batch(frame, rotations, grasp, rgb, near_g, far_g),
     )
 
@@ -119,14 +124,18 @@ def _batch(
     colors: np.ndarray | None,
     near_m: np.ndarray,
     far_m: np.ndarray,
+    hole_radius: int = 0,
 ) -> ViewBatch:
-    """Views of a filled z-buffer; the cameras sit side_m from the centroid (outside the cube)."""
+    """Views of a filled z-buffer; the cameras sit side_m from the centroid (outside the cube).
+    RGB gaps up to ``hole_radius`` pixels wide are filled (:func:`fill_rgb_holes`)."""
     cam_to_object = np.tile(np.eye(4), (rotations.shape[0], 1, 1))
     cam_to_object[:, :3, :3] = rotations
     cam_to_object[:, :3, 3] = -zbuffer.side_m * rotations[:, :, 2]
+    depth = zbuffer.depth()
+    rgb = None if colors is None else fill_rgb_holes(zbuffer.rgb(colors), depth > 0, hole_radius)
     return ViewBatch(
-        depth=zbuffer.depth(),
-        rgb=None if colors is None else zbuffer.rgb(colors),
+        depth=depth,
+        rgb=rgb,
         cam_to_object=cam_to_object,
         cam_to_world=frame.object_to_world @ cam_to_object,
         side_m=zbuffer.side_m,
