@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.recordings import markdown_cli, run_config
+from analysis.recordings import markdown_cli, modality_label, run_config, view_count
 
 
 def offline_runs(runs: list[Path]) -> pd.DataFrame:
@@ -26,16 +26,8 @@ def offline_runs(runs: list[Path]) -> pd.DataFrame:
         summary = json.loads(summary_file.read_text())
         if summary.get("status") != "ok":
             continue
-        setup = summary["representation"]["setup"]
-        views = {"OrthographicSetup": 3}.get(setup["name"]) or setup["azimuths"] * setup.get(
-            "elevations", 1)
-        modality = cfg["modality"]["name"]
-        if cfg["task"]["representation"] == "good":
-            modality = "GOOD-like"
-        elif modality != "depth":
-            m = cfg["modality"]
-            modality += f" ({m['rgb_encoder']}, {m['rgb_resolution']} px)"
-        rows.append({"setup": cfg["views"]["setup"], "views": views, "modality": modality,
+        rows.append({"setup": cfg["views"]["setup"], "views": view_count(cfg),
+                     "modality": modality_label(cfg),
                      "pooling": cfg["pooling"], "sharpen": cfg["modality"]["sharpen"],
                      "alpha": cfg["task"]["alpha"], "folds": cfg["task"]["folds"],
                      "instance accuracy": round(summary["instance_accuracy"], 4),

@@ -31,6 +31,22 @@ def run_config(run: Path) -> dict:
         return yaml.safe_load(rec.config())
 
 
+def view_count(cfg: dict) -> int:
+    """Number of virtual views of the run's setup."""
+    views = cfg["views"]
+    return {"orthographic": 3, "orbit": views["azimuths"],
+            "sphere": views["azimuths"] * views["elevations"]}[views["setup"]]
+
+
+def modality_label(cfg: dict) -> str:
+    """``GOOD-like``, ``depth``, or e.g. ``rgb (efficientnet_lite0, 112 px)``."""
+    if cfg["task"]["representation"] == "good":
+        return "GOOD-like"
+    m = cfg["modality"]
+    return m["name"] if m["name"] == "depth" else (
+        f"{m['name']} ({m['rgb_encoder']}, {m['rgb_resolution']} px)")
+
+
 def open_ended_runs(runs: Iterable[Path]) -> pd.DataFrame:
     """One row per open-ended experiment, metrics recomputed from ``/interaction``."""
     rows = []
@@ -48,8 +64,8 @@ def open_ended_runs(runs: Iterable[Path]) -> pd.DataFrame:
             for experiment, m in metrics_from_events(subset, n, protocol).items():
                 rows.append({
                     "run": str(run), "experiment": experiment,
-                    "setup": cfg["views"]["setup"], "modality": cfg["modality"]["name"],
-                    "rgb_encoder": cfg["modality"]["rgb_encoder"], "pooling": cfg["pooling"],
+                    "setup": cfg["views"]["setup"], "views": view_count(cfg),
+                    "modality": modality_label(cfg), "pooling": cfg["pooling"],
                     "agent": cfg["task"]["agent"], "representation": cfg["task"]["representation"],
                     "categories": n, **{k: m[k] for k in
                                         ("qci", "alc", "aic", "gca", "apa", "stop_reason")},
@@ -58,10 +74,9 @@ def open_ended_runs(runs: Iterable[Path]) -> pd.DataFrame:
 
 
 def approach_name(row: pd.Series) -> str:
-    if row["representation"] == "good":
+    if row["modality"] == "GOOD-like":
         return f"GOOD-like + {row['agent']}"
-    rgb = f" ({row['rgb_encoder']})" if row["modality"] != "depth" else ""
-    name = f"{row['modality']}{rgb} {row['setup']} {row['pooling']}"
+    name = f"{row['modality']} {row['setup']} ({row['views']} views) {row['pooling']}"
     return name if row["agent"] == "category_model" else f"{name} + {row['agent']}"
 
 

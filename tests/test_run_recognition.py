@@ -54,6 +54,16 @@ def test_open_ended_records_reproduce_summary_and_are_deterministic(tmp_path, ca
 
     row = table(open_ended_runs([tmp_path / "a"])).iloc[0]
     assert row["experiments"] == 2
+    from analysis.confusion import confusion, plot, top_errors
+
+    counts = confusion(tmp_path / "a")
+    asks = [e for e in events if e["action"] == "ask"]
+    assert counts.to_numpy().sum() == len(asks)
+    assert counts.to_numpy().trace() == sum(e["correct"] for e in asks)
+    wrong = top_errors(counts, 5)
+    assert (wrong["category"] != wrong["predicted"]).all()
+    plot(counts, tmp_path / "confusion.png", "test")
+    assert (tmp_path / "confusion.png").stat().st_size > 1000
     assert row["#QCI"].startswith(f"{sum(e['qci'] for e in summary['experiments']) / 2:.1f}")
     again = mvlab(tmp_path / "b", cache, *args)
     assert again["experiments"] == summary["experiments"]

@@ -228,7 +228,7 @@ class Config:
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
     source: SourceConfig = field(default_factory=SourceConfig)
     protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
-    pooling: Pooling = Pooling.max
+    pooling: Pooling = Pooling.append  # best for every setup and modality (README table)
     experiments: int = 10  # open-ended experiments; experiment i uses seed + i
     seed: int = 0
     cache_dir: str = "recordings/cache"  # content-hashed caches (datasets, meshes, features)
