@@ -47,6 +47,8 @@ TABLE := recordings/table
 SETUPS := views=orthographic,orbit,sphere modality=depth,rgb,rgbd pooling=max,append
 recognition-table: $(STAMP)
 	$(BIN)/mvlab -m task=open_ended $(SETUPS) hydra.sweep.dir=$(TABLE)/learned
+	$(BIN)/mvlab task=open_ended views=sphere views.azimuths=6 views.elevations=4 modality=rgb \
+		modality.rgb_resolution=96 hydra.run.dir=$(TABLE)/learned/sphere-6x4
 	$(BIN)/mvlab -m task=open_ended task.representation=good \
 		task.agent=category_model,nearest_neighbour hydra.sweep.dir=$(TABLE)/good
 	$(BIN)/mvlab -m task=open_ended task.agent=nearest_neighbour views=orthographic \

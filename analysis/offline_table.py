@@ -33,7 +33,10 @@ def offline_runs(runs: list[Path]) -> pd.DataFrame:
                      "instance accuracy": round(summary["instance_accuracy"], 4),
                      "class accuracy": round(summary["class_accuracy"], 4),
                      "seconds / object": round(summary["seconds_per_object"], 4)})
-    return pd.DataFrame(rows).sort_values(["modality", "views"]).reset_index(drop=True)
+    table = pd.DataFrame(rows)
+    order = table["setup"].map({"orthographic": 0, "orbit": 1, "sphere": 2})
+    return (table.assign(order=order).sort_values(["modality", "order", "views", "pooling"])
+            .drop(columns="order").reset_index(drop=True))
 
 
 def main() -> None:
