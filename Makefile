@@ -24,11 +24,12 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# OpenMP threads that spin while waiting distort timings whenever another job shares the CPU.
 bench: $(STAMP)
 	mkdir -p recordings/bench
 	for b in bench/*.py; do \
 		name=$$(basename $$b .py); \
-		$(BIN)/python $$b --json recordings/bench/$$name.json || exit 1; \
+		OMP_WAIT_POLICY=PASSIVE $(BIN)/python $$b --json recordings/bench/$$name.json || exit 1; \
 	done
 
 # Grasp labels verified in simulation (two processes on disjoint shards; re-running resumes),
@@ -49,6 +50,8 @@ recognition-table: $(STAMP)
 	$(BIN)/mvlab -m task=open_ended $(SETUPS) hydra.sweep.dir=$(TABLE)/learned
 	$(BIN)/mvlab task=open_ended views=sphere views.azimuths=6 views.elevations=4 modality=rgb \
 		modality.rgb_resolution=96 hydra.run.dir=$(TABLE)/learned/sphere-6x4
+	$(BIN)/mvlab task=open_ended views=orthographic modality=rgb views.hole_radius=0 \
+		hydra.run.dir=$(TABLE)/learned/no-hole-fill
 	$(BIN)/mvlab -m task=open_ended task.representation=good \
 		task.agent=category_model,nearest_neighbour hydra.sweep.dir=$(TABLE)/good
 	$(BIN)/mvlab -m task=open_ended task.agent=nearest_neighbour views=orthographic \

@@ -39,12 +39,15 @@ def view_count(cfg: dict) -> int:
 
 
 def modality_label(cfg: dict) -> str:
-    """``GOOD-like``, ``depth``, or e.g. ``rgb (efficientnet_lite0, 112 px)``."""
+    """``GOOD-like``, ``depth``, or e.g. ``rgb (efficientnet_lite0, 112 px)``; RGB views
+    without hole filling (``views.hole_radius=0``, or recorded before it existed) say so."""
     if cfg["task"]["representation"] == "good":
         return "GOOD-like"
     m = cfg["modality"]
-    return m["name"] if m["name"] == "depth" else (
-        f"{m['name']} ({m['rgb_encoder']}, {m['rgb_resolution']} px)")
+    if m["name"] == "depth":
+        return "depth"
+    unfilled = ", unfilled" if cfg["views"].get("hole_radius", 0) == 0 else ""
+    return f"{m['name']} ({m['rgb_encoder']}, {m['rgb_resolution']} px{unfilled})"
 
 
 def open_ended_runs(runs: Iterable[Path]) -> pd.DataFrame:
