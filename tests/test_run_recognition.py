@@ -164,3 +164,25 @@ def test_washington_layout_runs_through_the_same_pipeline(tmp_path, rng):
     assert cv["views"] == 32 and cv["categories"] == 2 and cv["instance_accuracy"] == 1.0
     oe = mvlab(tmp_path / "oe", tmp_path / "cache", "task=open_ended", "experiments=1", *common)
     assert oe["experiments"][0]["alc"] == 2
+
+
+def test_depth_view_cache_does_not_depend_on_rgb_hole_filling(tmp_path, cache):
+    from mvlab.data.synthetic_dataset import SyntheticDatasetSettings, synthetic_dataset
+    from mvlab.models.feature_cache import FeatureCache
+    from mvlab.models.recognition import RecognitionPipeline, view_features
+    from mvlab.models.representation import ObjectEncoder
+    from mvlab.views import OrthographicSetup, ProjectionSettings
+
+    settings = SyntheticDatasetSettings(categories=("apple",), instances_per_category=1,
+                                        views_per_instance=3, image_size=64)
+    source = synthetic_dataset(settings, cache, progress=False)
+    encoder = ObjectEncoder("depth", "max", depth_encoder=MeanDepthEncoder())
+    features_cache = FeatureCache(tmp_path)
+    first = None
+    for radius in (0, 2):
+        pipeline = RecognitionPipeline(OrthographicSetup(), ProjectionSettings(hole_radius=radius),
+                                       encoder)
+        features = view_features(source, pipeline, "depth", features_cache, progress=False)
+        first = features if first is None else first
+    np.testing.assert_array_equal(first, features)
+    assert features_cache.misses == 3 and features_cache.hits == 3

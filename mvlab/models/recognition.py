@@ -103,7 +103,10 @@ def view_features(source, pipeline: RecognitionPipeline, role: str,
     """(N, V, d) float32 raw outputs of the pipeline's ``role`` (depth | rgb) view encoder."""
     enc = pipeline.encoder
     encoder = {"depth": enc.depth_encoder, "rgb": enc.rgb_encoder}[role]
-    key = {"setup": pipeline.settings["setup"], "projection": pipeline.settings["projection"],
+    projection = dict(pipeline.settings["projection"])
+    if role == "depth":
+        projection.pop("hole_radius")  # hole filling only touches the RGB views
+    key = {"setup": pipeline.settings["setup"], "projection": projection,
            "views": role, "encoder": enc.settings[role], "stage": "per-view"}
 
     def encode(view) -> np.ndarray:
