@@ -1,4 +1,4 @@
-"""RGB encoders: EfficientNet-Lite0 offline, ViT through the real loading path, histogram."""
+"""RGB encoders: EfficientNet-Lite0/2 offline, ViT through the real loading path, histogram."""
 
 import json
 
@@ -9,7 +9,7 @@ from skimage import data
 
 from mvlab.models.rgb import (
     ColorHistogramEncoder,
-    EfficientNetLite0Encoder,
+    EfficientNetLiteEncoder,
     ViTEncoder,
     make_rgb_encoder,
     to_normalised_tensor,
@@ -19,8 +19,8 @@ IMAGENET_CATS = range(281, 286)  # tabby, tiger cat, Persian, Siamese, Egyptian 
 
 
 @pytest.fixture(scope="module")
-def effnet() -> EfficientNetLite0Encoder:
-    return EfficientNetLite0Encoder(resolution=112, num_threads=2)
+def effnet() -> EfficientNetLiteEncoder:
+    return EfficientNetLiteEncoder(resolution=112, num_threads=2)
 
 
 def _views(rng: np.random.Generator, n: int, size: int = 64) -> np.ndarray:
@@ -38,25 +38,32 @@ def test_efficientnet_batch_features_deterministic_and_distinct(effnet, rng):
     assert np.abs(features[1] - features[0]).max() > 1e-2
 
 
-def test_efficientnet_weights_are_imagenet_pretrained():
+@pytest.mark.parametrize("variant", [0, 2])
+def test_efficientnet_weights_are_imagenet_pretrained(variant):
     """The penultimate features feed the shipped classifier: a photo of a cat is a cat."""
-    encoder = EfficientNetLite0Encoder(resolution=224, num_threads=2)
+    encoder = EfficientNetLiteEncoder(variant, resolution=224, num_threads=2)
     features = encoder(data.chelsea()[None])
     logits = encoder.net._fc(torch.from_numpy(features))
     assert int(logits.argmax()) in IMAGENET_CATS
-    other = EfficientNetLite0Encoder(resolution=112).settings
+    other = EfficientNetLiteEncoder(variant, resolution=112).settings
     assert encoder.settings["weights"] == other["weights"] and encoder.settings != other
+    assert encoder.settings["name"] == f"efficientnet_lite{variant}"
 
 
 def test_efficientnet_bad_settings_raise(tmp_path):
     with pytest.raises(ValueError, match="resolution"):
-        EfficientNetLite0Encoder(resolution=8)
+        EfficientNetLiteEncoder(resolution=8)
     with pytest.raises(FileNotFoundError, match="missing.pth"):
-        EfficientNetLite0Encoder(weights_path=tmp_path / "missing.pth")
+        EfficientNetLiteEncoder(weights_path=tmp_path / "missing.pth")
     bad = tmp_path / "bad.pth"
     torch.save({"weight": torch.zeros(2)}, bad)
     with pytest.raises(ValueError, match="not an EfficientNet-Lite0 state dict"):
-        EfficientNetLite0Encoder(weights_path=bad)
+        EfficientNetLiteEncoder(weights_path=bad)
+    with pytest.raises(ValueError, match="variant must be one of"):
+        EfficientNetLiteEncoder(variant=4)
+    lite0 = EfficientNetLiteEncoder(0).weights_path
+    with pytest.raises(ValueError, match="not an EfficientNet-Lite2 state dict"):
+        EfficientNetLiteEncoder(2, weights_path=lite0)  # Lite0 weights in a Lite2 network
 
 
 def test_rgb_views_validated(effnet):
@@ -158,5 +165,6 @@ def test_histogram_non_power_of_two_bins_cover_range():
 
 def test_make_rgb_encoder_by_name():
     assert make_rgb_encoder("histogram", bins=4).dim == 64
+    assert make_rgb_encoder("efficientnet_lite2", resolution=64).name == "efficientnet_lite2"
     with pytest.raises(ValueError, match="unknown rgb encoder 'resnet'"):
         make_rgb_encoder("resnet")

@@ -133,6 +133,10 @@ def test_modality_pooling_and_sharpening_sweeps_encode_each_view_once(tmp_path, 
                                          progress=False)
                 direct = np.stack([pipeline(v.points, v.colors) for v in source])
                 np.testing.assert_allclose(fused, direct, atol=1e-12)
+                dense = np.asarray(fused)
+                assert fused.shape == dense.shape == direct.shape
+                for i in range(-1, len(fused)):  # rows built on demand equal the dense rows
+                    assert np.array_equal(fused[i], dense[i])
     # 6 views encoded once for the cache, then once per direct call (2 x 3 x 2 sweeps)
     assert MeanDepthEncoder.calls == 6 + 12 * 6
 
@@ -186,3 +190,59 @@ def test_depth_view_cache_does_not_depend_on_rgb_hole_filling(tmp_path, cache):
         first = features if first is None else first
     np.testing.assert_array_equal(first, features)
     assert features_cache.misses == 3 and features_cache.hits == 3
+
+
+class CountingHistogram:
+    """The colour-histogram encoder, counting the views it encodes."""
+
+    def __init__(self, bins: int) -> None:
+        from mvlab.models.rgb import ColorHistogramEncoder
+
+        self.inner = ColorHistogramEncoder(bins)
+        self.name, self.dim, self.settings, self.views = "histogram", self.inner.dim, \
+            self.inner.settings, 0
+
+    def __call__(self, views: np.ndarray) -> np.ndarray:
+        self.views += len(views)
+        return self.inner(views)
+
+
+def test_stacked_rgb_encoder_caches_each_part_and_concatenates_views(tmp_path, cache):
+    from mvlab.data.synthetic_dataset import SyntheticDatasetSettings, synthetic_dataset
+    from mvlab.models.feature_cache import FeatureCache
+    from mvlab.models.recognition import RecognitionPipeline, dataset_features, view_features
+    from mvlab.models.representation import ObjectEncoder
+    from mvlab.models.rgb import StackedEncoder
+    from mvlab.views import OrthographicSetup, ProjectionSettings
+
+    settings = SyntheticDatasetSettings(categories=("apple",), instances_per_category=1,
+                                        views_per_instance=3, image_size=64)
+    source = synthetic_dataset(settings, cache, progress=False)
+    coarse, fine = CountingHistogram(2), CountingHistogram(3)
+
+    def pipeline(rgb_encoder) -> RecognitionPipeline:
+        return RecognitionPipeline(OrthographicSetup(), ProjectionSettings(),
+                                   ObjectEncoder("rgb", "append", rgb_encoder=rgb_encoder))
+
+    features_cache = FeatureCache(tmp_path)
+    alone = view_features(source, pipeline(coarse), "rgb", features_cache, progress=False)
+    stack = StackedEncoder([coarse, fine])
+    assert stack.name == "histogram+histogram" and stack.dim == 8 + 27
+    stacked = view_features(source, pipeline(stack), "rgb", features_cache, progress=False)
+    assert stacked.shape == (3, 3, 35)
+    np.testing.assert_array_equal(stacked[..., :8], alone)
+    assert coarse.views == 3 * 3 and fine.views == 3 * 3  # the coarse part came from the cache
+    fused = dataset_features(source, pipeline(stack), features_cache, progress=False)
+    direct = np.stack([pipeline(stack)(v.points, v.colors) for v in source])
+    np.testing.assert_allclose(fused, direct, atol=1e-12)
+    with pytest.raises(ValueError, match="at least two parts"):
+        StackedEncoder([coarse])
+
+
+def test_unknown_rgb_encoder_in_a_stack_names_the_setting(tmp_path, cache):
+    result = subprocess.run(
+        [sys.executable, "-m", "mvlab.run.app", *DATASET, "modality=rgb",
+         "modality.rgb_encoder=histogram+resnet", f"cache_dir={cache}",
+         f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=300)
+    assert result.returncode != 0
+    assert "modality.rgb_encoder=histogram+resnet: unknown encoder 'resnet'" in result.stderr

@@ -77,8 +77,8 @@ class RecognitionPipeline:
 
 
 def dataset_features(source, pipeline: RecognitionPipeline, cache: FeatureCache | None = None,
-                     progress: bool = True) -> np.ndarray:
-    """(N, d) representations of every view of ``source``, in its order.
+                     progress: bool = True) -> np.ndarray | Representations:
+    """(N, d) representations of every view of ``source``, in its order (rows on demand).
 
     For an ``ObjectEncoder`` the cache holds each modality's raw per-view encoder outputs;
     pooling, sharpening and the RGB-D fusion are applied to them, which is exactly what the
@@ -93,21 +93,68 @@ def dataset_features(source, pipeline: RecognitionPipeline, cache: FeatureCache 
     if not isinstance(enc, ObjectEncoder):
         return _cached_rows(source, view_ids, pipeline.settings, cache, progress, "features",
                             lambda view: pipeline(view.points, view.colors))
-    blocks = [pool_views(view_features(source, pipeline, role, cache, progress), enc.pooling)
-              for role in enc.roles]
-    return fuse_modalities(blocks, enc.sharpen)
+    blocks = [view_features(source, pipeline, role, cache, progress) for role in enc.roles]
+    return Representations(blocks, enc.pooling, enc.sharpen)
+
+
+class Representations:
+    """(N, d) object representations made on demand from raw per-view features.
+
+    ``blocks`` are each modality's (N, V, d_m) float32 view features; row i is the pooled,
+    sharpened and fused probability vector that ``ObjectEncoder`` computes for object i, exactly.
+    An open-ended experiment reads only the views it presents (about a tenth of a dataset), so
+    rows are built when indexed; ``np.asarray`` builds them all (offline cross-validation).
+    """
+
+    def __init__(self, blocks: list[np.ndarray], pooling: str, sharpen: float) -> None:
+        if not blocks or any(len(b) != len(blocks[0]) for b in blocks):
+            raise ValueError("representation blocks must be non-empty and cover the same objects")
+        self.blocks, self.pooling, self.sharpen = blocks, pooling, sharpen
+
+    def __len__(self) -> int:
+        return len(self.blocks[0])
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return len(self), sum(pool_views(b[:1], self.pooling).shape[1] for b in self.blocks)
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        i = range(len(self))[i]  # negative indices count from the end; IndexError past it
+        return self._rows(slice(i, i + 1))[0]
+
+    def __array__(self, dtype=None, copy=None) -> np.ndarray:
+        rows = self._rows(slice(None))
+        return rows if dtype is None else rows.astype(dtype, copy=False)
+
+    def _rows(self, which: slice) -> np.ndarray:
+        return fuse_modalities([pool_views(b[which], self.pooling) for b in self.blocks],
+                               self.sharpen)
 
 
 def view_features(source, pipeline: RecognitionPipeline, role: str,
                   cache: FeatureCache | None = None, progress: bool = True) -> np.ndarray:
-    """(N, V, d) float32 raw outputs of the pipeline's ``role`` (depth | rgb) view encoder."""
+    """(N, V, d) float32 raw outputs of the pipeline's ``role`` (depth | rgb) view encoder.
+
+    A stacked encoder's parts are cached one by one (so a stack reuses, and leaves behind,
+    the features each part has on its own) and concatenated per view.
+    """
     enc = pipeline.encoder
     encoder = {"depth": enc.depth_encoder, "rgb": enc.rgb_encoder}[role]
+    parts = getattr(encoder, "parts", None)
+    if parts is not None:
+        return np.concatenate([_view_features(source, pipeline, role, part, cache, progress)
+                               for part in parts], axis=2)
+    return _view_features(source, pipeline, role, encoder, cache, progress)
+
+
+def _view_features(source, pipeline, role, encoder, cache, progress) -> np.ndarray:
     projection = dict(pipeline.settings["projection"])
     if role == "depth":
         projection.pop("hole_radius")  # hole filling only touches the RGB views
+    settings = pipeline.encoder.encoder_settings(
+        encoder, pipeline.encoder.depth_settings if role == "depth" else None, role)
     key = {"setup": pipeline.settings["setup"], "projection": projection,
-           "views": role, "encoder": enc.settings[role], "stage": "per-view"}
+           "views": role, "encoder": settings, "stage": "per-view"}
 
     def encode(view) -> np.ndarray:
         batch = pipeline.views(view.points, view.colors).recognition
@@ -115,7 +162,8 @@ def view_features(source, pipeline: RecognitionPipeline, role: str,
                           dtype=np.float32).reshape(-1)
 
     view_ids = [view_id for _, _, view_id in source.labels()]
-    rows = _cached_rows(source, view_ids, key, cache, progress, f"{role} views", encode)
+    rows = _cached_rows(source, view_ids, key, cache, progress,
+                        f"{role} views ({settings.get('name', role)})", encode)
     return rows.reshape(len(view_ids), pipeline.setup.view_count, -1)
 
 

@@ -159,8 +159,8 @@ class ObjectEncoder:
             "pooling": self.pooling,
             "sharpen": self.sharpen,
             "representation": REPRESENTATION_VERSION,
-            "depth": self._encoder_settings(self.depth_encoder, self.depth_settings, "depth"),
-            "rgb": self._encoder_settings(self.rgb_encoder, None, "rgb"),
+            "depth": self.encoder_settings(self.depth_encoder, self.depth_settings, "depth"),
+            "rgb": self.encoder_settings(self.rgb_encoder, None, "rgb"),
         }
 
     @property
@@ -177,7 +177,7 @@ class ObjectEncoder:
         return "-".join(parts)
 
     @staticmethod
-    def _encoder_settings(
+    def encoder_settings(
         encoder: Callable | None, override: dict[str, Any] | None, role: str
     ) -> dict[str, Any] | None:
         if encoder is None:

@@ -32,12 +32,6 @@ class Pooling(Enum):
     append = "append"
 
 
-class RGBEncoderName(Enum):
-    efficientnet_lite0 = "efficientnet_lite0"
-    vit = "vit"
-    histogram = "histogram"
-
-
 class SourceKind(Enum):
     live = "live"
     replay = "replay"
@@ -62,7 +56,9 @@ class ModalityConfig:
     """Which encoders form the object representation (paper V-C)."""
 
     name: ModalityName = ModalityName.depth
-    rgb_encoder: RGBEncoderName = RGBEncoderName.efficientnet_lite0
+    # efficientnet_lite0|efficientnet_lite1|efficientnet_lite2|vit|histogram, or several joined
+    # with "+" (their per-view features concatenated)
+    rgb_encoder: str = "efficientnet_lite0"
     rgb_resolution: int = 112  # encoder input side, pixels
     vit_model: str = ""  # local directory or Hugging Face id already in the user's cache
     sharpen: float = 5.0  # exponent applied before L1 normalisation (1 = plain L1)

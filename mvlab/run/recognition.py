@@ -72,11 +72,25 @@ def depth_encoder(cfg: DictConfig):
 
 
 def rgb_encoder(cfg: DictConfig):
+    """``modality.rgb_encoder``: one name of ``RGB_ENCODERS``, or several joined with ``+``
+    (``efficientnet_lite0+efficientnet_lite2``), whose per-view features are concatenated."""
+    from mvlab.models.rgb import RGB_ENCODERS, StackedEncoder
+
+    names = str(cfg.modality.rgb_encoder).split("+")
+    for name in names:
+        if name not in RGB_ENCODERS:
+            raise ValueError(f"modality.rgb_encoder={cfg.modality.rgb_encoder}: unknown encoder "
+                             f"{name!r}; choose from {', '.join(RGB_ENCODERS)}, or join several "
+                             "with '+'")
+    parts = [_rgb_encoder(cfg, name) for name in names]
+    return parts[0] if len(parts) == 1 else StackedEncoder(parts)
+
+
+def _rgb_encoder(cfg: DictConfig, name: str):
     from mvlab.models.rgb import make_rgb_encoder
 
     m = cfg.modality
-    name = m.rgb_encoder.value
-    if name == "efficientnet_lite0":
+    if name.startswith("efficientnet_lite"):
         return make_rgb_encoder(name, resolution=m.rgb_resolution, num_threads=cfg.torch_threads)
     if name == "vit":
         if not m.vit_model:
