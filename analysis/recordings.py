@@ -50,6 +50,22 @@ def modality_label(cfg: dict) -> str:
     return f"{m['name']} ({m['rgb_encoder']}, {m['rgb_resolution']} px{unfilled})"
 
 
+def model_label(cfg: dict) -> str:
+    """The category-model settings a run changed from the defaults (sharpen, alpha, prior), e.g.
+    ``sharpen 6, alpha 1e-12``; empty for a run with the defaults."""
+    from mvlab.run.config import ModalityConfig, OpenEndedTask
+
+    changed = []
+    sharpen = cfg["modality"].get("sharpen", ModalityConfig.sharpen)
+    if cfg["task"]["representation"] != "good" and sharpen != ModalityConfig.sharpen:
+        changed.append(f"sharpen {sharpen:g}")  # the GOOD-like descriptor is not sharpened
+    if cfg["task"].get("alpha", OpenEndedTask.alpha) != OpenEndedTask.alpha:
+        changed.append(f"alpha {cfg['task']['alpha']:g}")
+    if cfg["task"].get("prior", "empirical") != "empirical":
+        changed.append(f"{cfg['task']['prior']} prior")
+    return ", ".join(changed)
+
+
 def open_ended_runs(runs: Iterable[Path]) -> pd.DataFrame:
     """One row per open-ended experiment, metrics recomputed from ``/interaction``."""
     rows = []
@@ -70,7 +86,7 @@ def open_ended_runs(runs: Iterable[Path]) -> pd.DataFrame:
                     "setup": cfg["views"]["setup"], "views": view_count(cfg),
                     "modality": modality_label(cfg), "pooling": cfg["pooling"],
                     "agent": cfg["task"]["agent"], "representation": cfg["task"]["representation"],
-                    "categories": n, **{k: m[k] for k in
+                    "model": model_label(cfg), "categories": n, **{k: m[k] for k in
                                         ("qci", "alc", "aic", "gca", "apa", "stop_reason")},
                 })
     return pd.DataFrame(rows)
@@ -80,7 +96,9 @@ def approach_name(row: pd.Series) -> str:
     if row["modality"] == "GOOD-like":
         return f"GOOD-like + {row['agent']}"
     name = f"{row['modality']} {row['setup']} ({row['views']} views) {row['pooling']}"
-    return name if row["agent"] == "category_model" else f"{name} + {row['agent']}"
+    if row["agent"] != "category_model":
+        return f"{name} + {row['agent']}"
+    return f"{name}, {row['model']}" if row["model"] else name
 
 
 def markdown_cli(description: str, task: str, build: Callable[[list[Path]], pd.DataFrame]) -> None:

@@ -43,6 +43,22 @@ def test_hand_worked_likelihoods_priors_and_scores():
     assert model.predict([0, 0, 1]) == "B"
 
 
+def test_uniform_prior_ablation_by_hand(tmp_path):
+    model = CategoryModel(alpha=1.0, prior="uniform")
+    model.teach("A", [0.5, 0.5, 0.0])
+    model.teach("A", [1.0, 0.0, 0.0])
+    model.teach("B", [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(np.exp(model.log_priors()), [0.5, 0.5])
+    # q = [0.2, 0.2, 0.6], likelihood terms as in the worked model: A -1.345087, B -0.970406;
+    # + log(1/2) each: B wins, where the empirical prior (2/3 vs 1/3) made it A
+    np.testing.assert_allclose(model.scores([0.2, 0.2, 0.6]), [-2.038234, -1.663553], atol=1e-6)
+    assert model.predict([0.2, 0.2, 0.6]) == "B" and worked_model().predict([0.2, 0.2, 0.6]) == "A"
+    model.save(tmp_path / "uniform.npz")
+    assert CategoryModel.load(tmp_path / "uniform.npz").prior == "uniform"
+    with pytest.raises(ValueError, match="prior must be one of"):
+        CategoryModel(prior="flat")
+
+
 def test_correct_updates_one_category_and_all_priors():
     model = worked_model()
     # B <- [0, 0.5, 0.5]: n_B = 2, a_B = [0, 0.5, 1.5], P(x|B) = [0.2, 0.3, 0.5]; P(A) = P(B) = 1/2

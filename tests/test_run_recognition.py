@@ -246,3 +246,16 @@ def test_unknown_rgb_encoder_in_a_stack_names_the_setting(tmp_path, cache):
          f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=300)
     assert result.returncode != 0
     assert "modality.rgb_encoder=histogram+resnet: unknown encoder 'resnet'" in result.stderr
+
+
+def test_changed_category_model_settings_name_their_table_row(tmp_path, cache):
+    from analysis.open_ended_table import table
+    from analysis.recordings import open_ended_runs
+
+    mvlab(tmp_path / "default", cache, "task=open_ended", "experiments=1", *FAST_RGB)
+    mvlab(tmp_path / "changed", cache, "task=open_ended", "experiments=1", *FAST_RGB,
+          "task.prior=uniform", "task.alpha=1e-3", "modality.sharpen=3")
+    names = table(open_ended_runs([tmp_path / "default", tmp_path / "changed"]))["approach"]
+    assert sorted(names) == ["rgb (histogram, 112 px) orthographic (3 views) append",
+                             "rgb (histogram, 112 px) orthographic (3 views) append, "
+                             "sharpen 3, alpha 0.001, uniform prior"]

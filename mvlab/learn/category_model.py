@@ -6,6 +6,9 @@ P(x_i | C_k) = (a_ik + alpha) / (n_k + alpha d). Because every view sums to one,
 row sums to one. A view is classified by argmax_k log P(C_k) + sum_i x_i log P(x_i | C_k); exact
 ties go to the category taught first. Teach and correct update one category in O(d) and forget
 the view. The log-likelihood rows are kept as a matrix so prediction is one matrix-vector product.
+
+``prior="uniform"`` replaces P(C_k) by 1 / K, an ablation of the paper's model: corrections
+raise n_k, so with the empirical prior the categories corrected most draw later asks to them.
 """
 
 from __future__ import annotations
@@ -21,16 +24,22 @@ from mvlab.learn.agent import EmptyAgentError, check_distribution
 
 FORMAT = "mvlab.category_model"
 FORMAT_VERSION = 1
+PRIORS = ("empirical", "uniform")
 
 
 class CategoryModel:
     """Naive-Bayes category memory learned one view at a time (implements ``Agent``)."""
 
-    def __init__(self, alpha: float = 1.0, dim: int | None = None) -> None:
+    def __init__(self, alpha: float = 1.0, dim: int | None = None,
+                 prior: str = "empirical") -> None:
         """``alpha``: Laplace smoothing pseudo-count (> 0); ``dim``: feature length (None: the
-        length of the first taught view)."""
+        length of the first taught view); ``prior``: P(C_k) = n_k / N (``empirical``, the
+        paper's) or 1 / K (``uniform``)."""
         if not np.isfinite(alpha) or alpha <= 0.0:
             raise ValueError(f"CategoryModel: alpha must be a positive number, got {alpha}")
+        if prior not in PRIORS:
+            raise ValueError(f"CategoryModel: prior must be one of {PRIORS}, got {prior!r}")
+        self.prior = prior
         if dim is not None and dim < 1:
             raise ValueError(f"CategoryModel: dim must be >= 1, got {dim}")
         self.alpha = float(alpha)
@@ -69,8 +78,10 @@ class CategoryModel:
         return self._accumulators[: len(self._labels)].copy()
 
     def log_priors(self) -> np.ndarray:
-        """log P(C_k) = log(n_k / N) per category."""
+        """log P(C_k) per category: log(n_k / N), or log(1 / K) for the uniform prior."""
         n = self._counts[: len(self._labels)].astype(np.float64)
+        if self.prior == "uniform":
+            return np.full(n.size, -np.log(n.size))
         return np.log(n) - np.log(n.sum())
 
     def log_likelihoods(self) -> np.ndarray:
@@ -110,6 +121,7 @@ class CategoryModel:
             "format": FORMAT,
             "version": FORMAT_VERSION,
             "alpha": self.alpha,
+            "prior": self.prior,
             "dim": self._dim,
             "labels": self._labels,
         }
@@ -149,9 +161,9 @@ class CategoryModel:
         if np.any(counts < 1) or not np.all(np.isfinite(accumulators)):
             raise ValueError(f"{path}: counts must be >= 1 and accumulators finite")
         try:
-            model = cls(alpha=alpha, dim=dim)
+            model = cls(alpha=alpha, dim=dim, prior=meta.get("prior", "empirical"))
         except (TypeError, ValueError) as e:
-            raise ValueError(f"{path}: invalid alpha {alpha!r} or dim {dim!r} ({e})") from e
+            raise ValueError(f"{path}: invalid alpha {alpha!r}, dim {dim!r} or prior ({e})") from e
         model._labels = list(labels)
         model._index = {label: i for i, label in enumerate(labels)}
         model._counts = counts.astype(np.int64)

@@ -32,6 +32,11 @@ class Pooling(Enum):
     append = "append"
 
 
+class Prior(Enum):
+    empirical = "empirical"
+    uniform = "uniform"
+
+
 class SourceKind(Enum):
     live = "live"
     replay = "replay"
@@ -135,6 +140,8 @@ class OpenEndedTask:
     # probability-vector features over d ~ 1000 dimensions alpha = 1 outweighs every
     # accumulated value (a_ik <= n_k): the likelihood flattens and the prior decides (README).
     alpha: float = 1e-6
+    # P(C_k) of the category model: n_k / N (the paper's) or uniform (an ablation)
+    prior: Prior = Prior.empirical
 
 
 @dataclass
@@ -147,6 +154,7 @@ class OfflineCVTask:
     agent: AgentName = AgentName.category_model
     representation: RepresentationName = RepresentationName.learned
     alpha: float = 1e-6  # as for open_ended
+    prior: Prior = Prior.empirical
 
 
 @dataclass

@@ -123,8 +123,8 @@ def agent_factory(cfg: DictConfig):
 
     if cfg.task.agent.value == "nearest_neighbour":
         return NearestNeighbourAgent
-    alpha = float(cfg.task.alpha)
-    return lambda: CategoryModel(alpha=alpha)
+    alpha, prior = float(cfg.task.alpha), cfg.task.prior.value
+    return lambda: CategoryModel(alpha=alpha, prior=prior)
 
 
 def features_of(cfg: DictConfig, ctx: RunContext):
