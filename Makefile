@@ -53,6 +53,8 @@ recognition-table: $(STAMP)
 		modality.rgb_resolution=96 hydra.run.dir=$(TABLE)/learned/sphere-6x4
 	$(BIN)/mvlab task=open_ended views=orthographic modality=rgb views.hole_radius=0 \
 		hydra.run.dir=$(TABLE)/learned/no-hole-fill
+	$(BIN)/mvlab task=open_ended views=sphere modality=rgb modality.rgb_encoder=efficientnet_lite2 \
+		hydra.run.dir=$(TABLE)/learned/sphere-lite2
 	$(BIN)/mvlab task=open_ended views=sphere modality=rgb modality.rgb_encoder=$(STACK) \
 		hydra.run.dir=$(TABLE)/learned/sphere-stack
 	$(BIN)/mvlab task=open_ended views=sphere modality=rgb modality.rgb_encoder=$(STACK) \
