@@ -41,12 +41,14 @@ grasp-model: $(STAMP)
 	$(BIN)/mvlab task=train_grasp task.output=mvlab/models/weights/grasp_net.pt
 
 # The open-ended table of the README: 3 view setups x 3 modalities x 2 poolings, 10 experiments
-# each, the stacked Lite0+Lite2 RGB encoder, the uniform-prior ablation, plus the baselines (GOOD-like descriptor with the category model and with the
+# each, stacked EfficientNet-Lite RGB encoders (the tuned best setup also on held-out seeds
+# 10-19), the uniform-prior ablation, plus the baselines (GOOD-like descriptor with the category model and with the
 # nearest-neighbour learner; the nearest-neighbour learner on the learned features), and the
 # offline 10-fold table. Each view is encoded once per encoder: the poolings share the cache.
 TABLE := recordings/table
 SETUPS := views=orthographic,orbit,sphere modality=depth,rgb,rgbd pooling=max,append
 STACK := efficientnet_lite0+efficientnet_lite2
+STACK3 := efficientnet_lite0+efficientnet_lite1+efficientnet_lite2
 recognition-table: $(STAMP)
 	$(BIN)/mvlab -m task=open_ended $(SETUPS) hydra.sweep.dir=$(TABLE)/learned
 	$(BIN)/mvlab task=open_ended views=sphere views.azimuths=6 views.elevations=4 modality=rgb \
@@ -59,6 +61,13 @@ recognition-table: $(STAMP)
 		hydra.run.dir=$(TABLE)/learned/sphere-stack
 	$(BIN)/mvlab task=open_ended views=sphere modality=rgb modality.rgb_encoder=$(STACK) \
 		modality.sharpen=6 task.alpha=1e-12 hydra.run.dir=$(TABLE)/learned/sphere-stack-tuned
+	$(BIN)/mvlab task=open_ended views=sphere modality=rgb modality.rgb_encoder=$(STACK3) \
+		hydra.run.dir=$(TABLE)/learned/sphere-stack3
+	$(BIN)/mvlab task=open_ended views=sphere modality=rgb modality.rgb_encoder=$(STACK3) \
+		modality.sharpen=6 task.alpha=1e-12 hydra.run.dir=$(TABLE)/learned/sphere-stack3-tuned
+	$(BIN)/mvlab task=open_ended views=sphere modality=rgb modality.rgb_encoder=$(STACK3) \
+		modality.sharpen=6 task.alpha=1e-12 seed=10 \
+		hydra.run.dir=$(TABLE)/learned/sphere-stack3-tuned-seed10
 	$(BIN)/mvlab task=open_ended views=sphere modality=rgb task.prior=uniform \
 		hydra.run.dir=$(TABLE)/learned/sphere-uniform-prior
 	$(BIN)/mvlab -m task=open_ended task.representation=good \

@@ -39,7 +39,8 @@ def view_count(cfg: dict) -> int:
 
 
 def modality_label(cfg: dict) -> str:
-    """``GOOD-like``, ``depth``, or e.g. ``rgb (efficientnet_lite0, 112 px)``; RGB views
+    """``GOOD-like``, ``depth``, or e.g. ``rgb (efficientnet_lite0, 112 px)``, a stack of
+    EfficientNet-Lite encoders as ``efficientnet_lite0+1+2``; RGB views
     without hole filling (``views.hole_radius=0``, or recorded before it existed) say so."""
     if cfg["task"]["representation"] == "good":
         return "GOOD-like"
@@ -47,11 +48,12 @@ def modality_label(cfg: dict) -> str:
     if m["name"] == "depth":
         return "depth"
     unfilled = ", unfilled" if cfg["views"].get("hole_radius", 0) == 0 else ""
-    return f"{m['name']} ({m['rgb_encoder']}, {m['rgb_resolution']} px{unfilled})"
+    encoder = m["rgb_encoder"].replace("+efficientnet_lite", "+")  # a stack: efficientnet_lite0+2
+    return f"{m['name']} ({encoder}, {m['rgb_resolution']} px{unfilled})"
 
 
 def model_label(cfg: dict) -> str:
-    """The category-model settings a run changed from the defaults (sharpen, alpha, prior), e.g.
+    """The settings a run changed from the defaults (sharpen, alpha, prior, seed), e.g.
     ``sharpen 6, alpha 1e-12``; empty for a run with the defaults."""
     from mvlab.run.config import ModalityConfig, OpenEndedTask
 
@@ -63,6 +65,8 @@ def model_label(cfg: dict) -> str:
         changed.append(f"alpha {cfg['task']['alpha']:g}")
     if cfg["task"].get("prior", "empirical") != "empirical":
         changed.append(f"{cfg['task']['prior']} prior")
+    if cfg.get("seed", 0) != 0:
+        changed.append(f"seeds {cfg['seed']}-{cfg['seed'] + cfg['experiments'] - 1}")
     return ", ".join(changed)
 
 

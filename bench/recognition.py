@@ -9,6 +9,16 @@ caches and is not timed.
 
     .venv/bin/python bench/recognition.py --json recordings/bench/recognition.json
     .venv/bin/python bench/recognition.py --experiment-overrides dataset.categories=51
+
+The best setup of the README (three stacked EfficientNet-Lite encoders on the sphere views):
+
+    .venv/bin/python bench/recognition.py \
+        --latency-overrides dataset.categories=10 dataset.instances_per_category=2 \
+            dataset.views_per_instance=3 \
+            modality.rgb_encoder=efficientnet_lite0+efficientnet_lite1+efficientnet_lite2 \
+        --experiment-overrides dataset.categories=51 modality=rgb views=sphere \
+            modality.rgb_encoder=efficientnet_lite0+efficientnet_lite1+efficientnet_lite2 \
+            modality.sharpen=6 task.alpha=1e-12
 """
 
 from __future__ import annotations

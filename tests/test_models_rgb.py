@@ -1,4 +1,4 @@
-"""RGB encoders: EfficientNet-Lite0/2 offline, ViT through the real loading path, histogram."""
+"""RGB encoders: EfficientNet-Lite0/1/2 offline, ViT through the real loading path, histogram."""
 
 import json
 
@@ -38,7 +38,7 @@ def test_efficientnet_batch_features_deterministic_and_distinct(effnet, rng):
     assert np.abs(features[1] - features[0]).max() > 1e-2
 
 
-@pytest.mark.parametrize("variant", [0, 2])
+@pytest.mark.parametrize("variant", [0, 1, 2])
 def test_efficientnet_weights_are_imagenet_pretrained(variant):
     """The penultimate features feed the shipped classifier: a photo of a cat is a cat."""
     encoder = EfficientNetLiteEncoder(variant, resolution=224, num_threads=2)

@@ -254,8 +254,8 @@ def test_changed_category_model_settings_name_their_table_row(tmp_path, cache):
 
     mvlab(tmp_path / "default", cache, "task=open_ended", "experiments=1", *FAST_RGB)
     mvlab(tmp_path / "changed", cache, "task=open_ended", "experiments=1", *FAST_RGB,
-          "task.prior=uniform", "task.alpha=1e-3", "modality.sharpen=3")
+          "task.prior=uniform", "task.alpha=1e-3", "modality.sharpen=3", "seed=4")
     names = table(open_ended_runs([tmp_path / "default", tmp_path / "changed"]))["approach"]
     assert sorted(names) == ["rgb (histogram, 112 px) orthographic (3 views) append",
                              "rgb (histogram, 112 px) orthographic (3 views) append, "
-                             "sharpen 3, alpha 0.001, uniform prior"]
+                             "sharpen 3, alpha 0.001, uniform prior, seeds 4-4"]

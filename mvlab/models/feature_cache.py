@@ -139,8 +139,9 @@ class FeatureCache:
         rows = np.array([index.get(k, -1) for k in item_keys], dtype=np.int64)
         missing = np.flatnonzero(rows < 0)
         self.hits += len(item_keys) - missing.size
-        if missing.size == 0:
-            return features[rows]
+        if missing.size == 0:  # the whole pack in its own order is returned without a copy
+            in_order = rows.size == len(keys) and np.array_equal(rows, np.arange(rows.size))
+            return features if in_order else features[rows]
         computed = _checked(np.asarray(fn(missing.tolist())), f"features computed for {path}")
         if computed.ndim != 2 or computed.shape[0] != missing.size:
             raise ValueError(

@@ -93,30 +93,35 @@ def dataset_features(source, pipeline: RecognitionPipeline, cache: FeatureCache 
     if not isinstance(enc, ObjectEncoder):
         return _cached_rows(source, view_ids, pipeline.settings, cache, progress, "features",
                             lambda view: pipeline(view.points, view.colors))
-    blocks = [view_features(source, pipeline, role, cache, progress) for role in enc.roles]
+    blocks = [view_feature_parts(source, pipeline, role, cache, progress) for role in enc.roles]
     return Representations(blocks, enc.pooling, enc.sharpen)
 
 
 class Representations:
     """(N, d) object representations made on demand from raw per-view features.
 
-    ``blocks`` are each modality's (N, V, d_m) float32 view features; row i is the pooled,
-    sharpened and fused probability vector that ``ObjectEncoder`` computes for object i, exactly.
-    An open-ended experiment reads only the views it presents (about a tenth of a dataset), so
-    rows are built when indexed; ``np.asarray`` builds them all (offline cross-validation).
+    ``blocks`` are each modality's (N, V, d_m) float32 view features, or for a stacked encoder
+    the list of its parts' (N, V, d_j) features, joined view by view only for the rows asked
+    for; row i is the pooled, sharpened and fused probability vector that ``ObjectEncoder``
+    computes for object i, exactly. An open-ended experiment reads only the views it presents
+    (about a tenth of a dataset), so rows are built when indexed; ``np.asarray`` builds them
+    all (offline cross-validation).
     """
 
-    def __init__(self, blocks: list[np.ndarray], pooling: str, sharpen: float) -> None:
-        if not blocks or any(len(b) != len(blocks[0]) for b in blocks):
+    def __init__(self, blocks: list[np.ndarray | list[np.ndarray]], pooling: str,
+                 sharpen: float) -> None:
+        self.blocks = [b if isinstance(b, list) else [b] for b in blocks]
+        sizes = {len(part) for parts in self.blocks for part in parts}
+        if not self.blocks or not all(self.blocks) or len(sizes) != 1:
             raise ValueError("representation blocks must be non-empty and cover the same objects")
-        self.blocks, self.pooling, self.sharpen = blocks, pooling, sharpen
+        self.pooling, self.sharpen = pooling, sharpen
 
     def __len__(self) -> int:
-        return len(self.blocks[0])
+        return len(self.blocks[0][0])
 
     @property
     def shape(self) -> tuple[int, int]:
-        return len(self), sum(pool_views(b[:1], self.pooling).shape[1] for b in self.blocks)
+        return len(self), self._rows(slice(0, 1)).shape[1]
 
     def __getitem__(self, i: int) -> np.ndarray:
         i = range(len(self))[i]  # negative indices count from the end; IndexError past it
@@ -127,24 +132,31 @@ class Representations:
         return rows if dtype is None else rows.astype(dtype, copy=False)
 
     def _rows(self, which: slice) -> np.ndarray:
-        return fuse_modalities([pool_views(b[which], self.pooling) for b in self.blocks],
-                               self.sharpen)
+        views = [np.concatenate([part[which] for part in parts], axis=2) if len(parts) > 1
+                 else parts[0][which] for parts in self.blocks]
+        return fuse_modalities([pool_views(v, self.pooling) for v in views], self.sharpen)
 
 
 def view_features(source, pipeline: RecognitionPipeline, role: str,
                   cache: FeatureCache | None = None, progress: bool = True) -> np.ndarray:
-    """(N, V, d) float32 raw outputs of the pipeline's ``role`` (depth | rgb) view encoder.
+    """(N, V, d) float32 raw outputs of the pipeline's ``role`` (depth | rgb) view encoder;
+    a stacked encoder's parts are concatenated per view."""
+    parts = view_feature_parts(source, pipeline, role, cache, progress)
+    return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=2)
 
-    A stacked encoder's parts are cached one by one (so a stack reuses, and leaves behind,
-    the features each part has on its own) and concatenated per view.
+
+def view_feature_parts(source, pipeline: RecognitionPipeline, role: str,
+                       cache: FeatureCache | None = None, progress: bool = True
+                       ) -> list[np.ndarray]:
+    """[(N, V, d_j) float32] per part of the ``role`` encoder (one part unless it is stacked).
+
+    A stacked encoder's parts are cached one by one, so a stack reuses, and leaves behind,
+    the features each part has on its own.
     """
     enc = pipeline.encoder
     encoder = {"depth": enc.depth_encoder, "rgb": enc.rgb_encoder}[role]
-    parts = getattr(encoder, "parts", None)
-    if parts is not None:
-        return np.concatenate([_view_features(source, pipeline, role, part, cache, progress)
-                               for part in parts], axis=2)
-    return _view_features(source, pipeline, role, encoder, cache, progress)
+    return [_view_features(source, pipeline, role, part, cache, progress)
+            for part in getattr(encoder, "parts", [encoder])]
 
 
 def _view_features(source, pipeline, role, encoder, cache, progress) -> np.ndarray:
