@@ -41,10 +41,11 @@ grasp-model: $(STAMP)
 	$(BIN)/mvlab task=train_grasp task.output=mvlab/models/weights/grasp_net.pt
 
 # The open-ended table of the README: 3 view setups x 3 modalities x 2 poolings, 10 experiments
-# each, stacked EfficientNet-Lite RGB encoders (the tuned best setup also on held-out seeds
-# 10-19), the uniform-prior ablation, plus the baselines (GOOD-like descriptor with the category model and with the
-# nearest-neighbour learner; the nearest-neighbour learner on the learned features), and the
-# offline 10-fold table. Each view is encoded once per encoder: the poolings share the cache.
+# each; stacked EfficientNet-Lite RGB encoders (the tuned best setup also on held-out seeds
+# 10-19); the uniform-prior ablation; the baselines (GOOD-like descriptor with the category
+# model and with the nearest-neighbour learner; the nearest-neighbour learner on the learned
+# features); and the offline 10-fold table. Each view is encoded once per encoder (a stack
+# reuses its parts' caches). Several hours on 2 cores.
 TABLE := recordings/table
 SETUPS := views=orthographic,orbit,sphere modality=depth,rgb,rgbd pooling=max,append
 STACK := efficientnet_lite0+efficientnet_lite2
