@@ -76,6 +76,8 @@ recognition-table: $(STAMP)
 	$(BIN)/mvlab -m task=open_ended task.agent=nearest_neighbour views=orthographic \
 		modality=rgb,rgbd pooling=append hydra.sweep.dir=$(TABLE)/nearest_neighbour
 	$(BIN)/mvlab -m task=offline_cv $(SETUPS) hydra.sweep.dir=$(TABLE)/offline
+	$(BIN)/mvlab task=offline_cv views=sphere modality=rgb modality.rgb_encoder=$(STACK3) \
+		modality.sharpen=6 task.alpha=1e-12 hydra.run.dir=$(TABLE)/offline-stack3
 	$(BIN)/python -m analysis.open_ended_table $(TABLE) -o $(TABLE)/open_ended.md
 	$(BIN)/python -m analysis.offline_table $(TABLE) -o $(TABLE)/offline.md
 
