@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from mvlab.grasp.dataset import read_grasp_dataset, shard_paths
-from mvlab.grasp.labelling import (
+from mvlab.episodes.grasp_labelling import (
     LabellingSettings,
     approach_allowed,
     draw_scene_kind,

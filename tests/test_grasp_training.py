@@ -4,15 +4,10 @@ import numpy as np
 import pytest
 import torch
 
+from mvlab.grasp.inference import predict_grasp_maps, predict_grasps
 from mvlab.grasp.representation import Grasp2D
 from mvlab.grasp.samples import GraspSample, synthetic_blob_samples
-from mvlab.grasp.training import (
-    TrainingSettings,
-    predict_grasp_maps,
-    predict_grasps,
-    split_indices,
-    train_grasp_net,
-)
+from mvlab.grasp.training import TrainingSettings, split_indices, train_grasp_net
 from mvlab.models.grasp_net import GraspNetConfig, build_grasp_net
 
 torch.set_num_threads(2)

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mvlab.grasp.decode import DecodeSettings, decode_grasps, grasps_to_world
+from mvlab.grasp.inference import predict_grasp_maps
 from mvlab.grasp.maps import GraspMaps
 from mvlab.grasp.representation import Grasp2D, Grasp6D, metric_depth_image
-from mvlab.grasp.training import predict_grasp_maps
 from mvlab.models.grasp_net import GraspNet
 from mvlab.views import ObjectViews, ProjectionSettings, ViewpointSetup, object_views
 

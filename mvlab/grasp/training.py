@@ -98,34 +98,6 @@ def _batch_tensors(
     return depth, torch.from_numpy(maps)
 
 
-def predict_grasp_maps(
-    model: GraspNet, views: np.ndarray, batch_size: int = 64
-) -> tuple[list[GraspMaps], np.ndarray]:
-    """Grasp maps and reconstructions (N, H, W) of depth views (N, H, W) in eval mode."""
-    views = np.asarray(views, dtype=np.float32)
-    if views.ndim != 3:
-        raise ValueError(f"views must be (N, H, W), got shape {views.shape}")
-    was_training = model.training
-    model.eval()
-    maps: list[GraspMaps] = []
-    recons = []
-    with torch.inference_mode():
-        for start in range(0, len(views), batch_size):
-            out = model(torch.from_numpy(views[start : start + batch_size, None]))
-            maps += [GraspMaps.from_stack(m) for m in out.maps().numpy()]
-            recons.append(out.reconstruction[:, 0].numpy())
-    model.train(was_training)
-    return maps, np.concatenate(recons)
-
-
-def predict_grasps(
-    model: GraspNet, view: np.ndarray, settings: DecodeSettings | None = None
-) -> list[Grasp2D]:
-    """Ranked grasps (pixels) of one normalised depth view (H, W)."""
-    maps, _ = predict_grasp_maps(model, np.asarray(view)[None])
-    return decode_grasps(maps[0], model.config.max_width_px, settings)
-
-
 def _validate(
     model: GraspNet, samples: Sequence[GraspSample], settings: TrainingSettings
 ) -> tuple[float, float]:

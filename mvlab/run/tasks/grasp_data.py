@@ -32,7 +32,7 @@ EVALUATION_ONLY = ("ycb",)  # object sets kept out of training data (folder name
 
 def labelling_settings(cfg: DictConfig):
     """LabellingSettings of a grasp_data task config and the run's views settings."""
-    from mvlab.grasp.labelling import LabellingSettings
+    from mvlab.episodes.grasp_labelling import LabellingSettings
 
     t = cfg.task
     return LabellingSettings.for_views(
@@ -46,7 +46,7 @@ def labelling_settings(cfg: DictConfig):
 
 def dataset_settings(cfg: DictConfig) -> dict:
     """Everything that decides a shard's content (not the shard count or range): hashed."""
-    from mvlab.grasp.labelling import LABELLING_VERSION
+    from mvlab.episodes.grasp_labelling import LABELLING_VERSION
     from mvlab.sim.library import LIBRARY_VERSION
 
     settings = labelling_settings(cfg)
@@ -88,7 +88,7 @@ def training_objects(cfg: DictConfig, ctx: RunContext) -> list:
 def write_shard(path: Path, episodes: range, objects: list, settings, seed: int,
                 config_text: str, bar: tqdm) -> None:
     """Label ``episodes`` into the shard recording ``path``, which appears when complete."""
-    from mvlab.grasp.labelling import attempt_event, label_episode
+    from mvlab.episodes.grasp_labelling import attempt_event, label_episode
     from mvlab.record import Recorder
     from mvlab.record.schemas import GRASP_VIEW_TOPIC
 
