@@ -15,7 +15,6 @@ from mvlab.learn import (
     ProtocolSettings,
     metrics_from_events,
     run_experiment,
-    run_experiments,
     summarize,
 )
 
@@ -246,7 +245,8 @@ def test_lazy_features_load_only_used_views():
 def test_summarize_and_multi_experiment_replay():
     pool = dirichlet_pool(3, categories=4, views=15)
     events = []
-    results = run_experiments(CategoryModel, pool, [0, 1, 2], emit=events.append)
+    results = [run_experiment(CategoryModel(), pool, seed, experiment=i, emit=events.append)
+               for i, seed in enumerate([0, 1, 2])]
     replayed = metrics_from_events(events, len(pool))
     assert sorted(replayed) == [0, 1, 2]
     for i, result in enumerate(results):

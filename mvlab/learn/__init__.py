@@ -16,7 +16,6 @@ from mvlab.learn.simulated_user import (
     ExperimentResult,
     ProtocolSettings,
     run_experiment,
-    run_experiments,
 )
 
 __all__ = [
@@ -35,7 +34,6 @@ __all__ = [
     "cross_validate",
     "metrics_from_events",
     "run_experiment",
-    "run_experiments",
     "stratified_folds",
     "summarize",
 ]

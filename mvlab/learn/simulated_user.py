@@ -36,7 +36,7 @@ after the action; ``window_accuracy`` is set on an ask once k >= n, else None.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -174,6 +174,132 @@ def shuffled_pool(pool: ViewPool, seed: int) -> tuple[list[str], dict[str, list[
     return order, views
 
 
+@dataclass
+class _Experiment:
+    """The protocol's state during one experiment; one method per step of the module docstring."""
+
+    agent: Agent
+    pool: ViewPool
+    settings: ProtocolSettings
+    experiment: int
+    emit: Emit | None
+    features: Callable[[str], ArrayLike] | None
+    order: list[str]
+    view_order: dict[str, list[int]]
+    cursor: dict[str, int] = field(default_factory=dict)
+    taught: list[tuple[str, int]] = field(default_factory=list)
+    learned: dict[str, int] = field(default_factory=dict)
+    window: list[bool] = field(default_factory=list)
+    recorded: list[float] = field(default_factory=list)
+    known_curve: list[int] = field(default_factory=list)
+    stored_curve: list[int] = field(default_factory=list)
+    accuracy_curve: list[float] = field(default_factory=list)
+    asks: int = 0
+    correct_asks: int = 0
+    corrections: int = 0
+    stagnant: int = 0
+    position: int = 0
+
+    def __post_init__(self) -> None:
+        self.cursor = dict.fromkeys(self.order, 0)
+        self.learned = dict.fromkeys(self.order, 0)
+
+    def next_view(self, category: str) -> tuple[str, ArrayLike]:
+        """The category's next unused view as (view_id, feature); advances its cursor."""
+        entry = self.pool[category][self.view_order[category][self.cursor[category]]]
+        self.cursor[category] += 1
+        if self.features is not None:
+            if not isinstance(entry, str):
+                raise ValueError(f"run_experiment: with features=..., views of {category!r} "
+                                 f"must be view-id strings, got {type(entry).__name__}")
+            return entry, self.features(entry)
+        if isinstance(entry, str) or len(entry) != 2:
+            raise ValueError(f"run_experiment: views of {category!r} must be (view_id, feature) "
+                             "pairs (or pass features=...)")
+        return str(entry[0]), entry[1]
+
+    def unused(self, category: str) -> int:
+        return len(self.view_order[category]) - self.cursor[category]
+
+    def send(self, action: str, category: str, predicted: str | None, correct: bool | None,
+             view_id: str, window_accuracy: float | None = None) -> None:
+        if self.emit is not None:
+            self.emit({
+                "experiment": self.experiment, "iteration": self.asks, "action": action,
+                "category": category, "predicted": predicted, "correct": correct,
+                "view_id": view_id, "known_categories": int(self.agent.known_categories),
+                "stored_instances": int(self.agent.stored_instances),
+                "window_accuracy": window_accuracy,
+            })
+
+    def teach_next(self) -> bool:
+        """Teach the next category in order; False (nothing taught) when it lacks views."""
+        category = self.order[len(self.taught)]
+        if self.unused(category) < self.settings.teach_views:
+            return False
+        for _ in range(self.settings.teach_views):
+            view_id, x = self.next_view(category)
+            self.agent.teach(category, x)
+            self.send("teach", category, None, None, view_id)
+        self.learned[category] += self.settings.teach_views
+        self.taught.append((category, self.asks))
+        self.window.clear()
+        self.stagnant = 0
+        return True
+
+    def ask(self) -> str | None:
+        """One ask iteration (with its correction); the stop reason if the experiment ends."""
+        category = self.taught[self.position][0]
+        self.position = (self.position + 1) % len(self.taught)
+        if self.unused(category) == 0:
+            if self.window:
+                self.recorded.append(window_mean(self.window, len(self.taught)))
+            return LACK_OF_DATA
+        view_id, x = self.next_view(category)
+        predicted = str(self.agent.predict(x))
+        hit = predicted == category
+        self.asks += 1
+        self.correct_asks += hit
+        self.window.append(hit)
+        acc, outcome, self.stagnant = judge_window(self.window, len(self.taught), self.stagnant,
+                                                   self.settings)
+        self.send("ask", category, predicted, hit, view_id, acc)
+        if not hit:
+            self.agent.correct(category, x)
+            self.corrections += 1
+            self.learned[category] += 1
+            self.send("correct", category, predicted, False, view_id)
+        stop = None
+        if outcome == PASSED:
+            self.recorded.append(acc)
+            if len(self.taught) == len(self.order):
+                stop = ALL_LEARNED
+            elif not self.teach_next():
+                stop = LACK_OF_DATA
+        elif outcome == BREAKPOINT:
+            self.recorded.append(acc)
+            stop = BREAKPOINT
+        self.known_curve.append(int(self.agent.known_categories))
+        self.stored_curve.append(int(self.agent.stored_instances))
+        self.accuracy_curve.append(self.correct_asks / self.asks)
+        return stop
+
+    def result(self, seed: int, stop_reason: str) -> ExperimentResult:
+        alc = len(self.taught)
+        return ExperimentResult(
+            experiment=self.experiment, seed=seed, qci=self.asks, alc=alc,
+            aic=ratio(self.settings.teach_views * alc + self.corrections, alc),
+            gca=ratio(self.correct_asks, self.asks),
+            apa=float(np.mean(self.recorded)) if self.recorded else float("nan"),
+            stop_reason=stop_reason, corrections=self.corrections,
+            accuracies=tuple(float(a) for a in self.recorded), category_order=tuple(self.order),
+            taught=tuple(self.taught),
+            instances_per_category=tuple((c, self.learned[c]) for c, _ in self.taught),
+            known_curve=tuple(self.known_curve), stored_curve=tuple(self.stored_curve),
+            accuracy_curve=tuple(self.accuracy_curve),
+        )
+
+
 def run_experiment(
     agent: Agent,
     pool: ViewPool,
@@ -193,130 +319,8 @@ def run_experiment(
     if not isinstance(seed, int | np.integer):
         raise ValueError(f"run_experiment: seed must be an integer, got {seed!r}")
     order, view_order = shuffled_pool(pool, int(seed))
-
-    def view(category: str, index: int) -> tuple[str, ArrayLike]:
-        entry = pool[category][index]
-        if features is not None:
-            if not isinstance(entry, str):
-                raise ValueError(f"run_experiment: with features=..., views of {category!r} "
-                                 f"must be view-id strings, got {type(entry).__name__}")
-            return entry, features(entry)
-        if isinstance(entry, str) or len(entry) != 2:
-            raise ValueError(f"run_experiment: views of {category!r} must be (view_id, feature) "
-                             "pairs (or pass features=...)")
-        return str(entry[0]), entry[1]
-
-    cursor = dict.fromkeys(order, 0)
-    taught: list[tuple[str, int]] = []
-    learned = dict.fromkeys(order, 0)
-    window: list[bool] = []
-    recorded: list[float] = []
-    curves: tuple[list[int], list[int], list[float]] = ([], [], [])
-    asks = correct_asks = corrections = stagnant = position = 0
-
-    def send(action: str, category: str, predicted: str | None, correct: bool | None,
-             view_id: str, window_accuracy: float | None = None) -> None:
-        if emit is not None:
-            emit({
-                "experiment": experiment,
-                "iteration": asks,
-                "action": action,
-                "category": category,
-                "predicted": predicted,
-                "correct": correct,
-                "view_id": view_id,
-                "known_categories": int(agent.known_categories),
-                "stored_instances": int(agent.stored_instances),
-                "window_accuracy": window_accuracy,
-            })
-
-    def teach_next() -> bool:
-        nonlocal stagnant
-        category = order[len(taught)]
-        if len(view_order[category]) - cursor[category] < settings.teach_views:
-            return False
-        for _ in range(settings.teach_views):
-            view_id, x = view(category, view_order[category][cursor[category]])
-            cursor[category] += 1
-            agent.teach(category, x)
-            send("teach", category, None, None, view_id)
-        learned[category] += settings.teach_views
-        taught.append((category, asks))
-        window.clear()
-        stagnant = 0
-        return True
-
-    stop_reason = LACK_OF_DATA
-    if teach_next():
-        while True:
-            category = taught[position][0]
-            position = (position + 1) % len(taught)
-            if cursor[category] == len(view_order[category]):
-                if window:
-                    recorded.append(window_mean(window, len(taught)))
-                break
-            view_id, x = view(category, view_order[category][cursor[category]])
-            cursor[category] += 1
-            predicted = str(agent.predict(x))
-            hit = predicted == category
-            asks += 1
-            correct_asks += hit
-            window.append(hit)
-            acc, outcome, stagnant = judge_window(window, len(taught), stagnant, settings)
-            send("ask", category, predicted, hit, view_id, acc)
-            if not hit:
-                agent.correct(category, x)
-                corrections += 1
-                learned[category] += 1
-                send("correct", category, predicted, False, view_id)
-            stop = None
-            if outcome == PASSED:
-                recorded.append(acc)
-                if len(taught) == len(order):
-                    stop = ALL_LEARNED
-                elif not teach_next():
-                    stop = LACK_OF_DATA
-            elif outcome == BREAKPOINT:
-                recorded.append(acc)
-                stop = BREAKPOINT
-            curves[0].append(int(agent.known_categories))
-            curves[1].append(int(agent.stored_instances))
-            curves[2].append(correct_asks / asks)
-            if stop is not None:
-                stop_reason = stop
-                break
-
-    alc = len(taught)
-    return ExperimentResult(
-        experiment=experiment,
-        seed=int(seed),
-        qci=asks,
-        alc=alc,
-        aic=ratio(settings.teach_views * alc + corrections, alc),
-        gca=ratio(correct_asks, asks),
-        apa=float(np.mean(recorded)) if recorded else float("nan"),
-        stop_reason=stop_reason,
-        corrections=corrections,
-        accuracies=tuple(float(a) for a in recorded),
-        category_order=tuple(order),
-        taught=tuple(taught),
-        instances_per_category=tuple((c, learned[c]) for c, _ in taught),
-        known_curve=tuple(curves[0]),
-        stored_curve=tuple(curves[1]),
-        accuracy_curve=tuple(curves[2]),
-    )
-
-
-def run_experiments(
-    make_agent: Callable[[], Agent],
-    pool: ViewPool,
-    seeds: Sequence[int],
-    settings: ProtocolSettings | None = None,
-    emit: Emit | None = None,
-    features: Callable[[str], ArrayLike] | None = None,
-) -> list[ExperimentResult]:
-    """Experiment i runs a fresh ``make_agent()`` with ``seeds[i]``."""
-    return [
-        run_experiment(make_agent(), pool, seed, settings, i, emit, features)
-        for i, seed in enumerate(seeds)
-    ]
+    state = _Experiment(agent, pool, settings, experiment, emit, features, order, view_order)
+    stop = state.ask() if state.teach_next() else LACK_OF_DATA
+    while stop is None:
+        stop = state.ask()
+    return state.result(int(seed), stop)
