@@ -28,6 +28,9 @@ topic                  schema                      content
                                                    depth ``32FC1`` (0 empty, nearer larger);
                                                    frame_id = the attempts' view.key, logged at
                                                    their log_time
+/grasp/quality         foxglove.RawImage           grasp quality map Q of a grasp view: ``32FC1``
+                                                   in [0, 1], same pixels, frame_id and log_time
+                                                   as its /grasp/view (learned methods only)
 /scene                 mvlab.SceneSpec             scene specification (enough to rebuild it)
 /episode               mvlab.Episode               episode start / end / summary
 =====================  ==========================  ==============================================
@@ -87,6 +90,7 @@ OBJECT_INFO_TOPIC = "/objects/info"
 INTERACTION_TOPIC = "/interaction"
 GRASP_ATTEMPT_TOPIC = "/grasp/attempt"
 GRASP_VIEW_TOPIC = "/grasp/view"
+GRASP_QUALITY_TOPIC = "/grasp/quality"
 SCENE_TOPIC = "/scene"
 EPISODE_TOPIC = "/episode"
 
@@ -122,6 +126,7 @@ TOPICS: dict[str, Topic] = {
         Topic(INTERACTION_TOPIC, "mvlab.Interaction", JSON, "teach / ask / correct event"),
         Topic(GRASP_ATTEMPT_TOPIC, "mvlab.GraspAttempt", JSON, "grasp attempt and outcome"),
         Topic(GRASP_VIEW_TOPIC, "foxglove.RawImage", PROTOBUF, "grasp view, 32FC1 normalised"),
+        Topic(GRASP_QUALITY_TOPIC, "foxglove.RawImage", PROTOBUF, "grasp view's Q map, 32FC1"),
         Topic(SCENE_TOPIC, "mvlab.SceneSpec", JSON, "scene specification"),
         Topic(EPISODE_TOPIC, "mvlab.Episode", JSON, "episode boundary or summary"),
     )
