@@ -8,7 +8,6 @@ pixels are black, and returns (V, d) float32 features. Neural encoders run in ev
 
 from __future__ import annotations
 
-import hashlib
 import importlib
 import json
 from collections.abc import Iterator, Sequence
@@ -21,6 +20,8 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 import torch.nn.functional as F
+
+from mvlab.record.digest import file_digest
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -49,15 +50,6 @@ def check_rgb_views(views: np.ndarray) -> np.ndarray:
     if views.shape[0] == 0:
         raise ValueError("RGB views batch is empty (V = 0)")
     return views
-
-
-def file_digest(path: str | Path) -> str:
-    """SHA-256 hex digest (first 128 bits) of a file's bytes: the identity of a weights file."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 22), b""):
-            h.update(chunk)
-    return h.hexdigest()[:32]
 
 
 @contextmanager
