@@ -2,8 +2,8 @@
 
 A synthetic session (640x480 RGB + float32 depth at 30 Hz, a transform per frame, object clouds
 and events) is written once through `mvlab.record.Recorder` and once through
-`mcap.writer.Writer` with hand-built Foxglove protobuf messages, alternately, ``--reps`` times;
-the best time of each gives MB/s of message payload.
+`mcap.writer.Writer` with the same codec-encoded Foxglove protobuf messages, alternately,
+``--reps`` times; the best time of each gives MB/s of message payload.
 
     .venv/bin/python bench/record.py --frames 150 --json recordings/bench/record.json
 """
@@ -17,24 +17,23 @@ from pathlib import Path
 
 import numpy as np
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
-from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
 from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
-from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
-from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
-from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.writer import CompressionType, Writer
-from mcap_protobuf.schema import build_file_descriptor_set
 
 from mvlab.record import Recorder
+from mvlab.record.codec import (
+    encode_cloud,
+    encode_depth,
+    encode_rgb,
+    encode_transform,
+    register_protobuf_channel,
+)
 
 FRAME_NS = 33_333_333
 CLOUD_EVERY = 10
 EVENT_EVERY = 30
 DISTINCT_FRAMES = 8
-CLOUD_DTYPE = np.dtype(
-    [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1")]
-)
 
 
 @dataclass
@@ -107,34 +106,17 @@ def write_mvlab(path: Path, payload: Payload) -> None:
                 rec.log_event("Interaction", _interaction(frame), t)
 
 
-def _stamp(t: int) -> Timestamp:
-    return Timestamp(seconds=t // 1_000_000_000, nanos=t % 1_000_000_000)
-
-
 def write_bare(path: Path, payload: Payload) -> int:
-    """The same messages through the bare mcap writer; returns the payload bytes written."""
-    fields = [
-        PackedElementField(
-            name=n,
-            offset=CLOUD_DTYPE.fields[n][1],
-            type=PackedElementField.FLOAT32 if n in "xyz" else PackedElementField.UINT8,
-        )
-        for n in CLOUD_DTYPE.names
-    ]
+    """The same messages, encoded by mvlab.record.codec, through the bare mcap writer (no
+    Recorder: no validation, locking or periodic flushing); returns the payload bytes written."""
     total = 0
+    T = np.eye(4)
     with open(path, "wb") as stream:
         writer = Writer(stream, compression=CompressionType.ZSTD)
         writer.start()
-        channels = {}
-        for topic, cls in (
-            ("/camera/rgb", RawImage),
-            ("/camera/depth", RawImage),
-            ("/tf", FrameTransform),
-            ("/objects/cloud", PointCloud),
-        ):
-            data = build_file_descriptor_set(cls).SerializeToString()
-            schema = writer.register_schema(cls.DESCRIPTOR.full_name, "protobuf", data)
-            channels[topic] = writer.register_channel(topic, "protobuf", schema)
+        channels = {topic: register_protobuf_channel(writer, topic, cls) for topic, cls in (
+            ("/camera/rgb", RawImage), ("/camera/depth", RawImage), ("/tf", FrameTransform),
+            ("/objects/cloud", PointCloud))}
         for topic in ("/objects/info", "/interaction"):
             schema = writer.register_schema(topic, "jsonschema", b"{}")
             channels[topic] = writer.register_channel(topic, "json", schema)
@@ -146,35 +128,15 @@ def write_bare(path: Path, payload: Payload) -> int:
 
         for frame in range(payload.frames):
             t = frame * FRAME_NS
-            rgb = payload.rgb[frame % DISTINCT_FRAMES]
-            depth = payload.depth[frame % DISTINCT_FRAMES]
-            for topic, pixels, encoding in (("/camera/rgb", rgb, "rgb8"),
-                                            ("/camera/depth", depth, "32FC1")):
-                image = RawImage(timestamp=_stamp(t), frame_id="camera",
-                                 width=pixels.shape[1], height=pixels.shape[0],
-                                 encoding=encoding, step=pixels.nbytes // pixels.shape[0],
-                                 data=pixels.tobytes())
-                add(topic, image.SerializeToString(), t)
-            tf = FrameTransform(
-                timestamp=_stamp(t),
-                parent_frame_id="world",
-                child_frame_id="camera",
-                translation=Vector3(x=frame * 1e-3),
-                rotation=Quaternion(w=1.0),
-            )
-            add("/tf", tf.SerializeToString(), t)
+            add("/camera/rgb", encode_rgb(payload.rgb[frame % DISTINCT_FRAMES], t,
+                                          "camera").SerializeToString(), t)
+            add("/camera/depth", encode_depth(payload.depth[frame % DISTINCT_FRAMES], t,
+                                              "camera").SerializeToString(), t)
+            T[0, 3] = frame * 1e-3
+            add("/tf", encode_transform("world", "camera", T, t).SerializeToString(), t)
             if frame % CLOUD_EVERY == 0:
                 for index, (points, colors) in enumerate(payload.clouds):
-                    packed = np.empty(len(points), CLOUD_DTYPE)
-                    packed["x"], packed["y"], packed["z"] = points.T
-                    packed["red"], packed["green"], packed["blue"] = colors.T
-                    cloud = PointCloud(
-                        timestamp=_stamp(t),
-                        frame_id="world",
-                        point_stride=15,
-                        fields=fields,
-                        data=packed.tobytes(),
-                    )
+                    cloud = encode_cloud(points, colors, t, "world")
                     add("/objects/cloud", cloud.SerializeToString(), t)
                     info = {"object_id": f"o{index}", "category": "mug"}
                     add("/objects/info", json.dumps(info).encode(), t)

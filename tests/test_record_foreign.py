@@ -13,9 +13,9 @@ from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from mcap.writer import CompressionType, Writer
-from mcap_protobuf.schema import build_file_descriptor_set
 
 from mvlab.record import Recording, export_topic, iter_messages, topic_dataframe
+from mvlab.record.codec import register_protobuf_channel
 
 INTERACTIONS = [
     {
@@ -56,16 +56,10 @@ def write_foreign(path, rgb, depth, xyz64, rgb_float):
         writer = Writer(stream, compression=CompressionType.LZ4)
         writer.start(profile="", library="foreign-writer")
         channels = {}
-        for topic, cls in (
-            ("/cam/color", RawImage),
-            ("/cam/depth", RawImage),
-            ("/cam/info", CameraCalibration),
-            ("/tf", FrameTransform),
-            ("/cloud", PointCloud),
-        ):
-            data = build_file_descriptor_set(cls).SerializeToString()
-            schema = writer.register_schema(cls.DESCRIPTOR.full_name, "protobuf", data)
-            channels[topic] = writer.register_channel(topic, "protobuf", schema)
+        for topic, cls in (("/cam/color", RawImage), ("/cam/depth", RawImage),
+                           ("/cam/info", CameraCalibration), ("/tf", FrameTransform),
+                           ("/cloud", PointCloud)):
+            channels[topic] = register_protobuf_channel(writer, topic, cls)
         for topic, name in (
             ("/interaction", "mvlab.Interaction"),
             ("/grasp", "mvlab.GraspAttempt"),

@@ -17,8 +17,9 @@ from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.timestamp_pb2 import Timestamp
+from mcap_protobuf.schema import build_file_descriptor_set
 
-from mvlab.record.schemas import DEPTH_ENCODING, RGB_ENCODING
+from mvlab.record.schemas import DEPTH_ENCODING, PROTOBUF, RGB_ENCODING
 
 _NS_PER_S = 1_000_000_000
 _RIGID_TOLERANCE = 1e-5
@@ -90,6 +91,14 @@ class Cloud:
     points: np.ndarray
     colors: np.ndarray | None
     frame_id: str
+
+
+def register_protobuf_channel(writer, topic: str, message_class: type) -> int:
+    """Register a protobuf schema (its FileDescriptorSet) and a channel on a bare
+    ``mcap.writer.Writer``; returns the channel id."""
+    data = build_file_descriptor_set(message_class).SerializeToString()
+    schema_id = writer.register_schema(message_class.DESCRIPTOR.full_name, PROTOBUF, data)
+    return writer.register_channel(topic, PROTOBUF, schema_id)
 
 
 def timestamp(log_time: int) -> Timestamp:
