@@ -101,6 +101,25 @@ def experiment_seconds(overrides: list[str]) -> dict:
             "qci": result.qci, "alc": result.alc, "stop_reason": result.stop_reason}
 
 
+def warm_cache_lookup(count: int = 3000, dim: int = 1280) -> dict:
+    """Seconds per object of a warm feature-cache pack lookup (target < 0.2 ms per object)."""
+    import tempfile
+
+    from mvlab.models.feature_cache import FeatureCache, views_digest
+
+    rng = np.random.default_rng(0)
+    keys = [views_digest(str(i).encode()) for i in range(count)]
+    settings = {"encoder": "bench", "dim": dim}
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = FeatureCache(Path(tmp))
+        cache.get_or_compute_many(settings, "bench", keys, lambda p: rng.random((len(p), dim)))
+        start = time.perf_counter()
+        out = cache.get_or_compute_many(settings, "bench", keys, lambda p: 1 / 0)
+        per_object_s = (time.perf_counter() - start) / count
+    assert out.shape == (count, dim)
+    return {"cache_lookup_ms_per_object": per_object_s * 1e3, "cache_lookup_objects": count}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", type=int, default=30, help="object views timed per row")
@@ -112,11 +131,14 @@ def main() -> None:
     args = parser.parse_args()
     rows = latency(args.latency_overrides, args.objects)
     experiment = experiment_seconds(args.experiment_overrides)
+    lookup = warm_cache_lookup()
+    print(f"warm feature-cache lookup: {lookup['cache_lookup_ms_per_object']:.3f} ms per object "
+          "(target < 0.2 ms)")
     print(f"one {experiment['categories']}-category experiment ({experiment['views']} views, "
           f"warm cache): {experiment['experiment_s']:.2f} s  (target <= 10 s)")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"latency": rows, **experiment}, indent=2))
+        args.json.write_text(json.dumps({"latency": rows, **experiment, **lookup}, indent=2))
 
 
 if __name__ == "__main__":

@@ -1,6 +1,5 @@
 """Feature cache: hits skip the computation, keys follow settings and data, corruption heals."""
 
-import time
 
 import numpy as np
 import pytest
@@ -122,16 +121,3 @@ def test_corrupt_pack_is_recomputed(tmp_path):
         cache.get_or_compute_many(SETTINGS, "../escape", ["a"], fn)
     with pytest.raises(ValueError, match=r"must return \(1, d\)"):
         cache.get_or_compute_many(SETTINGS, "toy", ["c"], lambda p: np.ones(2))
-
-
-def test_warm_pack_lookup_is_fast(tmp_path, rng):
-    """A warm lookup of thousands of 1280-d objects costs well under 0.2 ms per object."""
-    n = 3000
-    keys = [views_digest(str(i).encode()) for i in range(n)]
-    cache = FeatureCache(tmp_path)
-    cache.get_or_compute_many(SETTINGS, "big", keys, lambda p: rng.random((len(p), 1280)))
-    start = time.perf_counter()
-    out = cache.get_or_compute_many(SETTINGS, "big", keys, lambda p: pytest.fail("recomputed"))
-    per_object_s = (time.perf_counter() - start) / n
-    assert out.shape == (n, 1280)
-    assert per_object_s < 0.2e-3

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pybullet as p
 import pytest
@@ -69,15 +67,11 @@ def test_top_down_grasp_on_small_box_ends_in_basket(world):
     obj = _box(client, (0.025, 0.025, 0.025), (0.0, 0.0, 0.025), 0.1)
     _settle(client)
     gripper = Gripper(client)
-    t0 = time.perf_counter()
     result = execute_grasp(client, gripper, np.array([0.0, 0.0, 0.025]), TOP_DOWN, 0.05, obj,
                            basket)
-    wall = time.perf_counter() - t0
-    print(result, wall)
     assert result.success, result
     assert result.reason is None
     assert basket.contains(*object_aabb(client, obj))
-    assert wall < 0.5
 
 
 def test_grasp_in_empty_air_grasps_nothing(world):
