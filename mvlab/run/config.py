@@ -82,6 +82,10 @@ class DatasetConfig:
     seed: int = 0
     root: str | None = None  # directory of a real dataset
     frame_stride: int = 1  # real datasets: keep every n-th frame
+    # real datasets: views with fewer finite points are skipped (3: the fewest that define the
+    # PCA reference frame); empty and all-NaN views are skipped too, each with a warning
+    min_points: int = 3
+    strict: bool = False  # real datasets: an empty / all-NaN / too-small view is an error
 
 
 @dataclass
@@ -102,11 +106,53 @@ class ProtocolConfig:
 
 
 @dataclass
+class GripperConfig:
+    """The simulated parallel gripper (``mvlab.sim.gripper``), metres.
+
+    stroke_m: largest opening (the paper's Robotiq 2F-140: 0.14); grasp_depth_m: how far past
+    the nearest visible surface (along the approach) the pads' centre goes, so the pads close
+    across the object rather than on its rim.
+    """
+
+    stroke_m: float = 0.14
+    grasp_depth_m: float = 0.02
+
+
+@dataclass
+class PhysicsConfig:
+    """Dynamics of every loaded object, whatever its object set (``mvlab.sim.physics``)."""
+
+    density_kg_m3: float = 400.0  # mass = density x collision volume
+    lateral_friction: float = 0.6  # Coulomb coefficient (Bullet multiplies it with the pads' 1.0)
+
+
+@dataclass
+class SimConfig:
+    """Simulation settings shared by every task that grasps (``mvlab.run.grasping``)."""
+
+    gripper: GripperConfig = field(default_factory=GripperConfig)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+
+
+class SceneKind(Enum):
+    isolated = "isolated"
+    packed = "packed"
+    pile = "pile"
+    clutter = "clutter"
+
+
+class Segmentation(Enum):
+    mask = "mask"  # the simulator's per-body segmentation mask (ground truth identities)
+    geometric = "geometric"  # table plane removed, Euclidean clusters (no identities)
+
+
+@dataclass
 class SceneCaptureTask:
     """A live pybullet scene seen by the fixed RGB-D camera, recorded frame by frame."""
 
     name: str = "scene_capture"
-    scene: str = "pile"  # isolated | packed | pile | clutter
+    scene: SceneKind = SceneKind.pile
+    segmentation: Segmentation = Segmentation.mask
     objects: int = 5
     object_set: str = "synthetic"  # synthetic library, or a directory of URDF folders
     episodes: int = 2
@@ -232,12 +278,15 @@ class Config:
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
     source: SourceConfig = field(default_factory=SourceConfig)
     protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
     pooling: Pooling = Pooling.append  # best for every setup and modality (README table)
     experiments: int = 10  # open-ended experiments; experiment i uses seed + i
     seed: int = 0
     cache_dir: str = "recordings/cache"  # content-hashed caches (datasets, meshes, features)
     grasp_checkpoint: str = "mvlab/models/weights/grasp_net.pt"
     torch_threads: int = 2
+    # skip a job whose run directory holds an ok summary.json of the same config (README)
+    resume: bool = False
 
 
 def register_configs() -> None:
