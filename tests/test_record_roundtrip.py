@@ -180,16 +180,16 @@ def test_events_are_validated(tmp_path):
     with Recorder(tmp_path / "e.mcap", task="t", seed=0, config_yaml="") as rec:
         with pytest.raises(UnknownEventTypeError, match="Teach"):
             rec.log_event("Teach", {}, 0)
-        with pytest.raises(InvalidEventError, match=r"lacks required field\(s\) \['window_acc"):
+        with pytest.raises(InvalidEventError, match=r"\$ must contain \['window_acc"):
             rec.log_event("Interaction", {k: v for k, v in INTERACTION.items() if k[0] != "w"}, 0)
         with pytest.raises(InvalidEventError, match=r"\$.action must be one of"):
             rec.log_event("Interaction", {**INTERACTION, "action": "guess"}, 0)
-        with pytest.raises(InvalidEventError, match="unknown field"):
+        with pytest.raises(InvalidEventError, match=r"\$ must not contain \{'typo'\}"):
             rec.log_event("Interaction", {**INTERACTION, "typo": 1}, 0)
         with pytest.raises(InvalidEventError, match=r"\$.iteration must be integer"):
             rec.log_event("Interaction", {**INTERACTION, "iteration": True}, 0)
         bad_pose = {**GRASP, "pose": {"position": [0, 0], "orientation": [0, 0, 0, 1]}}
-        with pytest.raises(InvalidEventError, match=r"pose.position must hold 3 items"):
+        with pytest.raises(InvalidEventError, match=r"\$.pose.position must contain at least 3"):
             rec.log_event("GraspAttempt", bad_pose, 0)
         with pytest.raises(InvalidEventError, match="not plain JSON"):
             rec.log_event("Interaction", {**INTERACTION, "window_accuracy": float("nan")}, 0)

@@ -142,30 +142,43 @@ def test_modality_pooling_and_sharpening_sweeps_encode_each_view_once(tmp_path, 
 
 
 def write_washington(root: Path, rng: np.random.Generator) -> None:
-    """A tiny Washington RGB-D layout: 2 categories x 2 instances x 1 video x 8 frames."""
-    from mvlab.data.pcd import pack_rgb, write_pcd
+    """A tiny Washington RGB-D layout: 2 categories x 2 instances x 1 video x 8 frames, written
+    by pypcd4."""
+    from pypcd4 import PointCloud
 
     shapes = {"ball": (0.04, 0.04, 0.04), "marker": (0.01, 0.01, 0.07)}
     colours = {"ball": (200, 40, 40), "marker": (30, 60, 200)}
+    fields = ("x", "y", "z", "rgb", "imX", "imY")
+    types = [np.float32] * 4 + [np.int32] * 2
     for category, half in shapes.items():
         for instance in (1, 2):
             folder = root / category / f"{category}_{instance}"
             folder.mkdir(parents=True)
             for frame in range(1, 9):
-                xyz = rng.normal(size=(600, 3)) * half
+                xyz = (rng.normal(size=(600, 3)) * half).astype(np.float32)
                 rgb = np.tile(colours[category], (600, 1)) + rng.integers(0, 20, (600, 3))
-                write_pcd(folder / f"{category}_{instance}_1_{frame}.pcd", {
-                    "x": xyz[:, 0].astype(np.float32), "y": xyz[:, 1].astype(np.float32),
-                    "z": xyz[:, 2].astype(np.float32), "rgb": pack_rgb(rgb.astype(np.uint8)),
-                    "imX": np.zeros(600, np.int32), "imY": np.zeros(600, np.int32)})
+                columns = [*xyz.T, PointCloud.encode_rgb(rgb.astype(np.uint8)),
+                           np.zeros(600, np.int32), np.zeros(600, np.int32)]
+                PointCloud.from_points(columns, fields, types).save(
+                    folder / f"{category}_{instance}_1_{frame}.pcd")
 
 
 def test_washington_layout_runs_through_the_same_pipeline(tmp_path, rng):
     root = tmp_path / "rgbd-dataset"
     write_washington(root, rng)
+    header = ("VERSION 0.7\nFIELDS x y z rgb imX imY\nSIZE 4 4 4 4 4 4\nTYPE F F F F I I\n"
+              "COUNT 1 1 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\n"
+              "DATA ascii\n")  # real datasets hold empty and all-NaN frames
+    (root / "ball" / "ball_1" / "ball_1_1_9.pcd").write_text(header.format(n=0))
+    (root / "ball" / "ball_2" / "ball_2_1_9.pcd").write_text(
+        header.format(n=2) + "nan nan nan 0 1 1\n" * 2)
     common = ["dataset=washington", f"dataset.root={root}", "dataset.frame_stride=1", *FAST_RGB]
     cv = mvlab(tmp_path / "cv", tmp_path / "cache", "task=offline_cv", "task.folds=2", *common)
     assert cv["views"] == 32 and cv["categories"] == 2 and cv["instance_accuracy"] == 1.0
+    assert cv["skipped_views"] == {"empty": 1, "all_nan": 1}
+    log = (tmp_path / "cv" / "app.log").read_text()
+    assert "ball_1_1_9.pcd, line 9: empty view: POINTS 0" in log
+    assert "ball_2_1_9.pcd, line 9: all 2 points are NaN" in log
     oe = mvlab(tmp_path / "oe", tmp_path / "cache", "task=open_ended", "experiments=1", *common)
     assert oe["experiments"][0]["alc"] == 2
 

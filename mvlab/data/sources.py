@@ -9,6 +9,7 @@ PCD layouts of the Washington RGB-D and Restaurant object datasets.
 from __future__ import annotations
 
 import hashlib
+import logging
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,7 +17,9 @@ from typing import Protocol
 
 import numpy as np
 
-from mvlab.data.pcd import PcdDataset
+from mvlab.data.pcd import DatasetError, PcdDataset, unusable_view
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -32,6 +35,7 @@ class ObjectView:
 
 class ViewSource(Protocol):
     key: str
+    skipped_views: dict[str, int]  # views left out, by reason
 
     def __len__(self) -> int: ...
 
@@ -59,6 +63,7 @@ class RecordedViews:
 
         self.path = Path(path)
         self.key = key or file_digest(self.path)
+        self.skipped_views: dict[str, int] = {}
         with Recording(self.path) as rec:
             self._labels = [self._label(info) for info in rec.messages("/objects/info")]
         if not self._labels:
@@ -91,24 +96,47 @@ class RecordedViews:
 
 
 class PcdViews:
-    """A PCD dataset (Washington RGB-D, Restaurant) as a view source; files load lazily."""
+    """A PCD dataset (Washington RGB-D, Restaurant) as a view source; files load lazily.
 
-    def __init__(self, dataset: PcdDataset) -> None:
+    Every file is checked once when the source is made: empty, all-NaN and too-small views
+    (fewer than ``min_points`` finite points) are left out with one warning line each and
+    counted by reason in ``skipped_views``; with ``strict`` the first of them is an error.
+    A dataset without any usable view is a DatasetError.
+    """
+
+    def __init__(self, dataset: PcdDataset, min_points: int = 3, strict: bool = False) -> None:
         self.dataset = dataset
-        h = hashlib.sha256(type(dataset).__name__.encode())
+        self.skipped_views = {}
+        usable = []
         for s in dataset.samples:
+            problem = unusable_view(s.path, min_points)
+            if problem is None:
+                usable.append(s)
+                continue
+            reason, error = problem
+            if strict:
+                raise error
+            log.warning("skipped %s", error)
+            self.skipped_views[reason] = self.skipped_views.get(reason, 0) + 1
+        if not usable:
+            counts = ", ".join(f"{n} {r}" for r, n in self.skipped_views.items())
+            raise DatasetError(f"{type(dataset).__name__}: no usable view under {dataset.root} "
+                               f"({counts}; dataset.min_points={min_points})")
+        self.samples = tuple(usable)
+        h = hashlib.sha256(type(dataset).__name__.encode())
+        for s in self.samples:
             stat = s.path.stat()
             h.update(f"{s.path.relative_to(dataset.root)}:{stat.st_size}:{stat.st_mtime_ns}"
                      .encode())
         self.key = h.hexdigest()[:32]
 
     def __len__(self) -> int:
-        return len(self.dataset.samples)
+        return len(self.samples)
 
     def labels(self) -> list[tuple[str, str, str]]:
-        return [(s.category, s.instance_id, s.view_id) for s in self.dataset.samples]
+        return [(s.category, s.instance_id, s.view_id) for s in self.samples]
 
     def __iter__(self) -> Iterator[ObjectView]:
-        for s in self.dataset.samples:
+        for s in self.samples:
             points, colors = s.load()
             yield ObjectView(points, colors, s.category, s.instance_id, s.view_id)

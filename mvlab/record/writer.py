@@ -223,7 +223,7 @@ class Recorder:
                 **extra,
             }
         )
-        validate(info, EVENT_SCHEMAS["mvlab.ObjectInfo"], "mvlab.ObjectInfo")
+        validate(info, "mvlab.ObjectInfo")
         info_data = _json_bytes(info, "mvlab.ObjectInfo")
         cloud = codec.encode_cloud(points, colors, t, frame_id).SerializeToString()
         publish = t if publish_time is None else check_time(publish_time, "publish_time")
@@ -260,7 +260,7 @@ class Recorder:
             known = sorted(name for name in EVENT_SCHEMAS if name != "mvlab.ObjectInfo")
             raise UnknownEventTypeError(f"unknown event type {type_name!r}; known: {known}")
         value = jsonable(payload)
-        validate(value, EVENT_SCHEMAS[schema_name], schema_name)
+        validate(value, schema_name)
         data = _json_bytes(value, schema_name)
         self._write_bytes(
             topic or EVENT_TOPICS[schema_name], schema_name, JSON, data, t, publish_time

@@ -86,6 +86,10 @@ class DatasetConfig:
     # PCA reference frame); empty and all-NaN views are skipped too, each with a warning
     min_points: int = 3
     strict: bool = False  # real datasets: an empty / all-NaN / too-small view is an error
+    # real datasets: views with fewer finite points are skipped (3: the fewest that define the
+    # PCA reference frame); empty and all-NaN views are skipped too, each with a warning
+    min_points: int = 3
+    strict: bool = False  # real datasets: an empty / all-NaN / too-small view is an error
 
 
 @dataclass

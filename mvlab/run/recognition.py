@@ -25,14 +25,16 @@ def view_source(cfg: DictConfig, ctx: RunContext):
         return synthetic_dataset(synthetic_settings(cfg), ctx.cache_dir)
     if not cfg.dataset.root:
         raise ValueError(f"dataset={name} needs dataset.root=<directory of the dataset>")
+    checks = {"min_points": cfg.dataset.min_points, "strict": cfg.dataset.strict}
     if name == "washington":
         from mvlab.data.washington import WashingtonDataset
 
-        return PcdViews(WashingtonDataset(cfg.dataset.root, frame_stride=cfg.dataset.frame_stride))
+        return PcdViews(WashingtonDataset(cfg.dataset.root, frame_stride=cfg.dataset.frame_stride),
+                        **checks)
     if name == "restaurant":
         from mvlab.data.restaurant import RestaurantDataset
 
-        return PcdViews(RestaurantDataset(cfg.dataset.root))
+        return PcdViews(RestaurantDataset(cfg.dataset.root), **checks)
     raise ValueError(f"unknown dataset.name={name!r}; choose synthetic, washington or restaurant")
 
 

@@ -32,5 +32,6 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         "predict_seconds_per_object": float(result.prediction_time_s),
         "fold_accuracies": [float(a) for a in result.fold_accuracies],
         "views": len(labels), "categories": len({c for c, _, _ in labels}),
+        "skipped_views": source.skipped_views,
         "dataset": source.key, "representation": pipeline.settings,
     }

@@ -40,5 +40,5 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         ctx.recorder.boundary()
     summary = summarize(results)
     summary.update(dataset=source.key, categories=len(pool), views=len(index),
-                   representation=pipeline.settings)
+                   skipped_views=source.skipped_views, representation=pipeline.settings)
     return summary
