@@ -27,7 +27,9 @@ from mvlab.sim.gripper import GripperGeometry
 TOP_Z = 0.40
 VIEW_K = 224
 PIXEL_M = 0.45 / VIEW_K
-GEOMETRY = GripperGeometry()
+# The 2F-85-like gripper these synthesis cases were sized for (the simulator's default is 2F-140).
+GEOMETRY = GripperGeometry(stroke_m=0.085, pad_width_m=0.022, finger_depth_m=0.055,
+                           palm_size_m=(0.12, 0.06, 0.07))
 CAMERA_Z = np.array([0.0, 0.0, 1.0])
 
 

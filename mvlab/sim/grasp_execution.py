@@ -88,8 +88,12 @@ class GraspSettings:
     settling after release ends after settle_time_s or once the object, no longer touching the
     gripper, rests on something slower than settle_speed_m_s (checked every
     hold_check_interval_steps, which also paces the checks that the object is still held).
+    grasp_depth_m: how far past the nearest visible surface, along the approach, a grasp from a
+    view puts the pads' centre (callers turning view grasps into poses read it; the execution
+    itself goes to the pose it is given).
     """
 
+    grasp_depth_m: float = 0.02
     width_margin_m: float = 0.02
     pregrasp_distance_m: float = 0.10
     approach_speed_m_s: float = 0.25
@@ -106,7 +110,7 @@ class GraspSettings:
     def __post_init__(self) -> None:
         positive = ("pregrasp_distance_m", "approach_speed_m_s", "grip_force_n", "close_time_s",
                     "transport_speed_m_s", "settle_time_s", "settle_speed_m_s")
-        non_negative = ("width_margin_m", "lift_height_m", "drop_clearance_m")
+        non_negative = ("grasp_depth_m", "width_margin_m", "lift_height_m", "drop_clearance_m")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"GraspSettings.{name} must be > 0, got {getattr(self, name)}")

@@ -1,4 +1,4 @@
-"""A floating two-finger parallel gripper with a Robotiq 2F-85-like stroke, built in pybullet.
+"""A floating two-finger parallel gripper with a Robotiq 2F-140-like stroke, built in pybullet.
 
 Frame convention (the grasp frame, also the gripper body's base frame): the origin is midway
 between the two finger pads, +Z is the approach direction (palm towards fingertips), +X is the
@@ -8,7 +8,9 @@ limit drags its base to a target pose, so grasps are not limited by arm kinemati
 
 The model is a palm box and two prismatic finger links carrying friction pads; both fingers are
 commanded to the same opening (and a gear constraint keeps them symmetric), which grasps more
-reliably than the linkage of the real 2F-85, whose mimic joints need a chain of gear constraints.
+reliably than the linkage of the real gripper, whose mimic joints need a chain of gear constraints.
+Default sizes follow the paper's Robotiq 2F-140: 140 mm stroke, pads about 38 x 27 mm, fingers
+reaching 75 mm past the palm, a palm wide enough to carry both fingers fully open.
 """
 
 from __future__ import annotations
@@ -35,12 +37,12 @@ class GripperGeometry:
     palm_size_m: palm box extents along (X, Y, Z).
     """
 
-    stroke_m: float = 0.085
+    stroke_m: float = 0.14
     pad_length_m: float = 0.038
-    pad_width_m: float = 0.022
+    pad_width_m: float = 0.027
     pad_thickness_m: float = 0.008
-    finger_depth_m: float = 0.055
-    palm_size_m: tuple[float, float, float] = (0.12, 0.06, 0.07)
+    finger_depth_m: float = 0.075
+    palm_size_m: tuple[float, float, float] = (0.17, 0.07, 0.07)
 
     def __post_init__(self) -> None:
         sizes = (self.stroke_m, self.pad_length_m, self.pad_width_m, self.pad_thickness_m,

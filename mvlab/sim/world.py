@@ -17,6 +17,7 @@ import pybullet as p
 from mvlab.sim.camera import Camera, CameraIntrinsics, KinectNoise, RGBDFrame, enable_renderer
 from mvlab.sim.camera import look_at as camera_look_at
 from mvlab.sim.objects import ObjectSpec
+from mvlab.sim.physics import ObjectPhysics, apply_object_physics
 
 BASKET_RGBA = (0.1, 0.25, 0.85, 1.0)
 TABLE_RGBA = (0.72, 0.58, 0.42, 1.0)
@@ -49,7 +50,9 @@ class WorldConfig:
     [xmax, ymax]] of the region objects are placed in; workspace_height: its height above the
     table top. camera_eye / camera_target: the Kinect's position and the point it looks at.
     inertia_from_file: load object URDFs with the inertia they state (else pybullet derives it
-    from the collision shape).
+    from the collision shape). physics: the dynamics every loaded object gets instead of its
+    URDF's (mass from volume x density, computed inertia, friction; ``mvlab.sim.physics``),
+    the same for every object set; None keeps what each URDF states.
     """
 
     gui: bool = False
@@ -68,6 +71,7 @@ class WorldConfig:
     noise: KinectNoise | None = field(default_factory=KinectNoise)
     renderer: str = "tiny"
     inertia_from_file: bool = True
+    physics: ObjectPhysics | None = field(default_factory=ObjectPhysics)
 
 
 @dataclass(frozen=True)
@@ -178,13 +182,18 @@ class World:
 
     def load_object(self, spec: ObjectSpec, position: np.ndarray | tuple[float, float, float],
                     orientation_xyzw: np.ndarray | tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)) -> int:
-        """Load an object model at a pose (metres, quaternion xyzw); returns its body id."""
+        """Load an object model at a pose (metres, quaternion xyzw); returns its body id.
+
+        With ``config.physics`` set, the object's mass, inertia and friction are replaced by it.
+        """
         if not Path(spec.urdf).is_file():
             raise FileNotFoundError(f"object {spec.instance_id!r}: URDF not found: {spec.urdf}")
         body = p.loadURDF(spec.urdf, basePosition=list(map(float, position)),
                           baseOrientation=list(map(float, orientation_xyzw)),
                           globalScaling=float(spec.scale), flags=self._urdf_flags,
                           physicsClientId=self.client)
+        if self.config.physics is not None:
+            apply_object_physics(self.client, body, self.config.physics)
         self.objects[body] = spec
         return body
 

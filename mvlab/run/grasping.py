@@ -1,0 +1,38 @@
+"""The simulated gripper, grasp motion and object physics of a run, from ``cfg.sim``.
+
+Every task that grasps (grasp_data, grasp_eval, clear_table) builds them here, so one setting
+changes them all; anything ``cfg.sim`` does not name keeps the simulator's defaults.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from omegaconf import DictConfig
+
+from mvlab.sim.grasp_execution import GraspSettings
+from mvlab.sim.gripper import GripperGeometry
+from mvlab.sim.physics import ObjectPhysics
+from mvlab.sim.world import WorldConfig
+
+
+def gripper_geometry(cfg: DictConfig) -> GripperGeometry:
+    """GripperGeometry with ``cfg.sim.gripper.stroke_m`` (metres)."""
+    return GripperGeometry(stroke_m=float(cfg.sim.gripper.stroke_m))
+
+
+def grasp_settings(cfg: DictConfig) -> GraspSettings:
+    """GraspSettings with ``cfg.sim.gripper.grasp_depth_m`` (metres past the visible surface)."""
+    return GraspSettings(grasp_depth_m=float(cfg.sim.gripper.grasp_depth_m))
+
+
+def object_physics(cfg: DictConfig) -> ObjectPhysics:
+    """ObjectPhysics with ``cfg.sim.physics`` density (kg/m^3) and lateral friction."""
+    physics = cfg.sim.physics
+    return ObjectPhysics(density_kg_m3=float(physics.density_kg_m3),
+                         lateral_friction=float(physics.lateral_friction))
+
+
+def world_config(cfg: DictConfig, base: WorldConfig | None = None) -> WorldConfig:
+    """``base`` (default WorldConfig()) with the run's object physics."""
+    return replace(base or WorldConfig(), physics=object_physics(cfg))
