@@ -112,9 +112,10 @@ class MeanDepthEncoder:
 
 
 def test_modality_pooling_and_sharpening_sweeps_encode_each_view_once(tmp_path, cache):
+    from mvlab.data.features import dataset_features
     from mvlab.data.synthetic_dataset import SyntheticDatasetSettings, synthetic_dataset
     from mvlab.models.feature_cache import FeatureCache
-    from mvlab.models.recognition import RecognitionPipeline, dataset_features
+    from mvlab.models.recognition import RecognitionPipeline
     from mvlab.models.representation import ObjectEncoder
     from mvlab.models.rgb import ColorHistogramEncoder
     from mvlab.views import OrthographicSetup, ProjectionSettings
@@ -184,9 +185,10 @@ def test_washington_layout_runs_through_the_same_pipeline(tmp_path, rng):
 
 
 def test_depth_view_cache_does_not_depend_on_rgb_hole_filling(tmp_path, cache):
+    from mvlab.data.features import view_features
     from mvlab.data.synthetic_dataset import SyntheticDatasetSettings, synthetic_dataset
     from mvlab.models.feature_cache import FeatureCache
-    from mvlab.models.recognition import RecognitionPipeline, view_features
+    from mvlab.models.recognition import RecognitionPipeline
     from mvlab.models.representation import ObjectEncoder
     from mvlab.views import OrthographicSetup, ProjectionSettings
 
@@ -221,9 +223,10 @@ class CountingHistogram:
 
 
 def test_stacked_rgb_encoder_caches_each_part_and_concatenates_views(tmp_path, cache):
+    from mvlab.data.features import dataset_features, view_features
     from mvlab.data.synthetic_dataset import SyntheticDatasetSettings, synthetic_dataset
     from mvlab.models.feature_cache import FeatureCache
-    from mvlab.models.recognition import RecognitionPipeline, dataset_features, view_features
+    from mvlab.models.recognition import RecognitionPipeline
     from mvlab.models.representation import ObjectEncoder
     from mvlab.models.rgb import StackedEncoder
     from mvlab.views import OrthographicSetup, ProjectionSettings

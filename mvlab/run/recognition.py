@@ -62,7 +62,7 @@ def depth_encoder(cfg: DictConfig):
     """The grasp network's bottleneck from ``grasp_checkpoint``."""
     from mvlab.grasp.checkpoint import load_checkpoint
     from mvlab.models.representation import DepthNetEncoder
-    from mvlab.models.rgb import file_digest
+    from mvlab.record.digest import file_digest
 
     path = Path(cfg.grasp_checkpoint)
     if not path.is_file():
@@ -131,8 +131,8 @@ def agent_factory(cfg: DictConfig):
 
 def features_of(cfg: DictConfig, ctx: RunContext):
     """(source, pipeline, (N, d) features) with the feature cache under ``cache_dir``."""
+    from mvlab.data.features import dataset_features
     from mvlab.models.feature_cache import FeatureCache
-    from mvlab.models.recognition import dataset_features
 
     source = view_source(cfg, ctx)
     pipeline = pipeline_of(cfg)
