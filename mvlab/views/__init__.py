@@ -3,7 +3,7 @@
 from mvlab.views.cloud import CloudError, DegenerateCloudError, finite_cloud
 from mvlab.views.entropy import best_view, rank_views, viewpoint_entropy
 from mvlab.views.frame import ObjectFrame, local_reference_frame
-from mvlab.views.multiview import ObjectViews, ProjectionSettings, object_views
+from mvlab.views.multiview import ObjectViews, ProjectionSettings, grasp_views, object_views
 from mvlab.views.projection import ViewBatch, ZBuffer
 from mvlab.views.viewpoints import (
     SETUPS,
@@ -31,6 +31,7 @@ __all__ = [
     "best_view",
     "camera_rotations",
     "finite_cloud",
+    "grasp_views",
     "local_reference_frame",
     "object_views",
     "rank_views",

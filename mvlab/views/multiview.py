@@ -117,6 +117,32 @@ def object_views(
     )
 
 
+def grasp_views(
+    points: np.ndarray, frame: ObjectFrame, rotations: np.ndarray,
+    settings: ProjectionSettings | None = None,
+) -> ViewBatch:
+    """Metric grasp views (no RGB) of an (N, 3) world cloud (metres) from camera rotations
+    (V, 3, 3) given in ``frame`` (columns camera X, Y, Z), as :func:`object_views` makes them;
+    for viewing directions that are not those of a setup (a flipped or a world top-down view)."""
+    settings = settings or ProjectionSettings()
+    pts, _ = finite_cloud(points, None)
+    rotations = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
+    n_views, n_points = rotations.shape[0], pts.shape[0]
+    points_h = np.ones((4, n_points), dtype=np.float32)
+    points_h[:3] = frame.to_object(pts).T
+    side_g, k_g = settings.grasp_side_m, settings.grasp_resolution
+    grasp = ZBuffer(n_views, k_g, side_g, n_points)
+    near_g, far_g = np.full(n_views, side_g / 2.0), np.full(n_views, 1.5 * side_g)
+    view_step = max(1, CHUNK_POINTS // n_points)
+    point_step = -(-n_points // -(-n_points // CHUNK_POINTS))
+    for first in range(0, n_views, view_step):
+        views = slice(first, min(first + view_step, n_views))
+        affine = pixel_affine(rotations[views], side_g, k_g, side_g, near_g[views], far_g[views])
+        for start in range(0, n_points, point_step):
+            grasp.insert(first, points_h[:, start : start + point_step], affine, start)
+    return _batch(frame, rotations, grasp, None, near_g, far_g)
+
+
 def _batch(
     frame: ObjectFrame,
     rotations: np.ndarray,

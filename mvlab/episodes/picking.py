@@ -1,0 +1,239 @@
+"""Picking one object: a grasp method decides a world grasp, the simulator executes it.
+
+Shared by the grasp evaluation (``mvlab.episodes.grasp_eval``) and the clear-table scenario.
+A method sees the world (for the feasibility check only: where the table, baskets and other
+objects are), the gripper, the target's body id and its segmented cloud, and returns a
+``GraspDecision`` or None when it finds no feasible grasp. A ``Picker`` decides and executes;
+scripted pickers (tests) are plain functions with the same signature.
+
+Methods (``make_method``):
+
+* ``ours`` (the paper): the object's grasp views of the viewpoint setup, each view's axis taken
+  from whichever side faces free space (its approach not rising from below the table); views in
+  order of falling viewpoint entropy; the grasp network on a view, its decoded grasps (top_k)
+  tried in order of quality until one is feasible (``mvlab.sim.feasibility``); the next view
+  only when none is.
+* ``ours_topdown``: the same on a single world top-down grasp view of the object.
+* ``ours_random``: the same on the setup's views in a random order (a random feasible view).
+* ``antipodal``: the analytic baseline of ``mvlab.grasp.antipodal``, same feasibility check.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from mvlab.grasp.antipodal import AntipodalSettings, antipodal_grasps
+from mvlab.grasp.decode import DecodeSettings, decode_grasps
+from mvlab.grasp.inference import predict_grasp_maps
+from mvlab.grasp.representation import grasp_to_world, metric_depth_image
+from mvlab.models.grasp_net import GraspNet
+from mvlab.sim.feasibility import MAX_APPROACH_UP, placement_check
+from mvlab.sim.grasp_execution import BasketRegion, GraspFailure, GraspSettings, execute_grasp
+from mvlab.sim.gripper import Gripper
+from mvlab.sim.perception import ObjectCloud
+from mvlab.sim.world import World
+from mvlab.views import CloudError, ProjectionSettings, ViewpointSetup, grasp_views
+from mvlab.views.entropy import rank_views
+from mvlab.views.frame import local_reference_frame
+from mvlab.views.viewpoints import OrthographicSetup, camera_rotations
+
+METHODS = ("ours", "ours_topdown", "ours_random", "antipodal")
+NO_GRASP = "no_grasp"
+FLIP = np.diag([1.0, -1.0, -1.0])  # a camera looking from the opposite side (right-handed)
+
+
+@dataclass(frozen=True)
+class GraspDecision:
+    """A grasp chosen for one object, in the world frame.
+
+    position (3,) metres, the grasp frame origin (between the pads); orientation (4,) quaternion
+    [x, y, z, w] with +Z the approach and +X the closing direction; width_m the opening the
+    method asks for (before the execution's margin and clamp); quality the method's score in
+    [0, 1]; view {"setup", "index", "key"} the view it came from (index/key None when none);
+    image_grasp {"u", "v", "angle", "width"} pixels / radians in that view, or None; seconds
+    the wall time of the decision.
+    """
+
+    position: np.ndarray
+    orientation: np.ndarray
+    width_m: float
+    quality: float
+    view: dict
+    image_grasp: dict | None
+    seconds: float
+
+
+@dataclass(frozen=True)
+class PickResult:
+    """decision None: the method found no feasible grasp; success: the object ended inside the
+    target basket; lifted: it was lifted and carried away (success or missed basket); reason: a
+    GraspFailure value, ``no_grasp``, or None on success."""
+
+    decision: GraspDecision | None
+    success: bool
+    lifted: bool
+    reason: str | None
+
+
+class GraspMethod(Protocol):
+    name: str
+
+    def decide(self, world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
+               rng: np.random.Generator) -> GraspDecision | None: ...
+
+
+Picker = Callable[[World, Gripper, int, ObjectCloud, BasketRegion, np.random.Generator],
+                  PickResult]
+
+
+def make_picker(method: GraspMethod, settings: GraspSettings | None = None) -> Picker:
+    """decide, then execute in simulation (approach, close, lift, carry, release)."""
+    settings = settings or GraspSettings()
+
+    def pick(world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
+             basket: BasketRegion, rng: np.random.Generator) -> PickResult:
+        decision = method.decide(world, gripper, body, cloud, rng)
+        if decision is None:
+            return PickResult(None, False, False, NO_GRASP)
+        result = execute_grasp(world.client, gripper, decision.position, decision.orientation,
+                               decision.width_m, body, basket, settings)
+        lifted = result.success or result.reason == GraspFailure.MISSED_BASKET
+        return PickResult(decision, result.success, lifted, result.reason)
+
+    return pick
+
+
+@dataclass
+class ViewGraspMethod:
+    """The grasp network on an object's grasp views (``ours`` and its view ablations).
+
+    views: "entropy" (falling viewpoint entropy), "random" (a random order) or "topdown" (one
+    world top-down view); max_approach_up: the feasibility limit on the approach's world z.
+    """
+
+    name: str
+    net: GraspNet
+    setup: ViewpointSetup = field(default_factory=OrthographicSetup)
+    views: str = "entropy"
+    projection: ProjectionSettings = field(default_factory=ProjectionSettings)
+    decode: DecodeSettings = field(default_factory=lambda: DecodeSettings(top_k=5))
+    execution: GraspSettings = field(default_factory=GraspSettings)
+    max_approach_up: float = MAX_APPROACH_UP
+
+    def __post_init__(self) -> None:
+        if self.views not in ("entropy", "random", "topdown"):
+            raise ValueError(f"{self.name}: views must be entropy, random or topdown, "
+                             f"got {self.views!r}")
+        self.net.eval()
+
+    def rotations(self, frame_axes: np.ndarray) -> tuple[np.ndarray, list[bool], str]:
+        """Camera rotations (V, 3, 3) in the object frame, whether each was flipped to face free
+        space, and the setup name recorded with the view."""
+        if self.views == "topdown":
+            down = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
+            return (frame_axes.T @ down)[None], [False], "topdown"
+        rotations = np.array(camera_rotations(self.setup))
+        flipped = []
+        for i, rotation in enumerate(rotations):
+            rises = (frame_axes @ rotation[:, 2])[2] > self.max_approach_up
+            if rises:
+                rotations[i] = rotation @ FLIP
+            flipped.append(bool(rises))
+        return rotations, flipped, self.setup.name
+
+    def decide(self, world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
+               rng: np.random.Generator) -> GraspDecision | None:
+        start = time.perf_counter()
+        try:
+            frame = local_reference_frame(np.asarray(cloud.points, dtype=np.float64))
+        except CloudError:
+            return None
+        rotations, flipped, setup_name = self.rotations(frame.axes)
+        batch = grasp_views(cloud.points, frame, rotations, self.projection)
+        if self.views == "random":
+            order = rng.permutation(batch.view_count)
+        else:
+            order = rank_views(batch.depth)
+        for index in order.tolist():
+            maps, _ = predict_grasp_maps(self.net, batch.depth[index : index + 1])
+            image_grasps = decode_grasps(maps[0], self.net.config.max_width_px, self.decode)
+            depth_m = metric_depth_image(batch.depth[index],
+                                         lambda d, i=index: batch.camera_depth_m(i, d))
+            for g in image_grasps:
+                world_grasp = grasp_to_world(g, batch.cam_to_world[index], batch.pixel_size_m,
+                                             depth_m)
+                if not world_grasp.is_valid:
+                    continue
+                if placement_check(world.client, gripper, world_grasp.position,
+                                   world_grasp.quaternion, world_grasp.width, body,
+                                   self.execution, self.max_approach_up) is not None:
+                    continue
+                key = f"{index}{'-flipped' if flipped[index] else ''}"
+                return GraspDecision(
+                    position=world_grasp.position, orientation=world_grasp.quaternion,
+                    width_m=float(world_grasp.width), quality=float(world_grasp.quality),
+                    view={"setup": setup_name, "index": int(index), "key": key},
+                    image_grasp={"u": g.u, "v": g.v, "angle": g.angle, "width": g.width},
+                    seconds=time.perf_counter() - start)
+        return None
+
+
+@dataclass
+class AntipodalMethod:
+    """Analytic antipodal grasps on the object cloud (no learning), same feasibility check."""
+
+    name: str = "antipodal"
+    settings: AntipodalSettings = field(default_factory=AntipodalSettings)
+    execution: GraspSettings = field(default_factory=GraspSettings)
+    max_approach_up: float = MAX_APPROACH_UP
+    max_tries: int = 10
+
+    def decide(self, world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
+               rng: np.random.Generator) -> GraspDecision | None:
+        start = time.perf_counter()
+        geometry = gripper.geometry
+        grasps = antipodal_grasps(cloud.points, geometry.stroke_m, world.table_top_z,
+                                  geometry.fingertip_z_m, rng, self.settings)
+        for grasp in grasps[: self.max_tries]:
+            orientation = Rotation.from_matrix(grasp.rotation).as_quat(canonical=True)
+            if placement_check(world.client, gripper, grasp.centre, orientation, grasp.width,
+                               body, self.execution, self.max_approach_up) is not None:
+                continue
+            return GraspDecision(
+                position=grasp.centre, orientation=orientation, width_m=grasp.width,
+                quality=grasp.quality, view={"setup": "none", "index": None, "key": None},
+                image_grasp=None, seconds=time.perf_counter() - start)
+        return None
+
+
+def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup | None = None,
+                projection: ProjectionSettings | None = None,
+                decode: DecodeSettings | None = None, execution: GraspSettings | None = None,
+                max_approach_up: float = MAX_APPROACH_UP,
+                antipodal: AntipodalSettings | None = None) -> GraspMethod:
+    """ours | ours_topdown | ours_random | antipodal (see the module docstring).
+
+    The network methods need ``net``; setup / projection / decode default to the orthographic
+    setup, the default projection and DecodeSettings(top_k=5); execution is the GraspSettings
+    the picker executes with (its width margin and pre-grasp distance shape the check).
+    """
+    execution = execution or GraspSettings()
+    if name == "antipodal":
+        return AntipodalMethod(settings=antipodal or AntipodalSettings(), execution=execution,
+                               max_approach_up=max_approach_up)
+    views = {"ours": "entropy", "ours_topdown": "topdown", "ours_random": "random"}
+    if name not in views:
+        raise ValueError(f"unknown grasp method {name!r}; choose one of {METHODS}")
+    if net is None:
+        raise ValueError(f"grasp method {name!r} needs the grasp network (net=...)")
+    return ViewGraspMethod(
+        name=name, net=net, setup=setup or OrthographicSetup(), views=views[name],
+        projection=projection or ProjectionSettings(),
+        decode=decode or DecodeSettings(top_k=5), execution=execution,
+        max_approach_up=max_approach_up)
