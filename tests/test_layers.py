@@ -61,3 +61,12 @@ def test_the_check_finds_an_upward_import(tmp_path):
     module = tmp_path / "bad.py"
     module.write_text("def f():\n    from mvlab.run.app import main\n")
     assert _imports(module) == [(2, "mvlab.run.app")]
+
+
+def test_task_modules_do_not_import_each_other():
+    tasks = PACKAGE / "run" / "tasks"
+    crossing = [f"{p.name}:{line} {name}" for p in tasks.glob("*.py")
+                for line, name in _imports(p) if name.startswith("mvlab.run.tasks.")]
+    crossing += [f"{p.relative_to(PACKAGE)}:{line} {name}" for p in (PACKAGE / "run").glob("*.py")
+                 for line, name in _imports(p) if name.startswith("mvlab.run.tasks.")]
+    assert not crossing, f"shared wiring belongs in mvlab/run/*.py, not a task module: {crossing}"

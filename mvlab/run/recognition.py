@@ -9,6 +9,19 @@ from omegaconf import DictConfig
 from mvlab.run.context import RunContext
 
 
+def synthetic_settings(cfg: DictConfig):
+    """SyntheticDatasetSettings of the run's dataset config."""
+    from mvlab.data.synthetic_dataset import SyntheticDatasetSettings
+
+    d = cfg.dataset
+    categories = d.categories if isinstance(d.categories, int) else tuple(d.categories)
+    return SyntheticDatasetSettings(
+        categories=categories, instances_per_category=d.instances_per_category,
+        views_per_instance=d.views_per_instance, elevations_deg=tuple(d.elevations_deg),
+        image_size=d.image_size, seed=d.seed,
+    )
+
+
 def view_source(cfg: DictConfig, ctx: RunContext):
     """The dataset's views: a replayed recording, the synthetic dataset, or a PCD dataset."""
     from mvlab.data.sources import PcdViews, RecordedViews
@@ -20,7 +33,6 @@ def view_source(cfg: DictConfig, ctx: RunContext):
     name = cfg.dataset.name
     if name == "synthetic":
         from mvlab.data.synthetic_dataset import synthetic_dataset
-        from mvlab.run.tasks.make_dataset import synthetic_settings
 
         return synthetic_dataset(synthetic_settings(cfg), ctx.cache_dir)
     if not cfg.dataset.root:

@@ -7,18 +7,7 @@ import time
 from omegaconf import DictConfig
 
 from mvlab.run.context import RunContext
-
-
-def synthetic_settings(cfg: DictConfig):
-    from mvlab.data.synthetic_dataset import SyntheticDatasetSettings
-
-    d = cfg.dataset
-    categories = d.categories if isinstance(d.categories, int) else tuple(d.categories)
-    return SyntheticDatasetSettings(
-        categories=categories, instances_per_category=d.instances_per_category,
-        views_per_instance=d.views_per_instance, elevations_deg=tuple(d.elevations_deg),
-        image_size=d.image_size, seed=d.seed,
-    )
+from mvlab.run.recognition import synthetic_settings
 
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict:
