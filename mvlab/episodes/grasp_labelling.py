@@ -26,6 +26,7 @@ from scipy.spatial.transform import Rotation
 from mvlab.grasp.annealing import AnnealingSettings
 from mvlab.grasp.fitness import FitnessSettings
 from mvlab.grasp.synthesis import SynthesizedGrasp, synthesize_grasps
+from mvlab.sim.feasibility import approach_allowed, gripper_blocked
 from mvlab.sim.grasp_execution import BasketRegion, GraspResult, GraspSettings, execute_grasp
 from mvlab.sim.gripper import Gripper, GripperGeometry
 from mvlab.sim.objects import ObjectSpec
@@ -158,12 +159,6 @@ class EpisodeLabels:
     attempts: tuple[LabelledAttempt, ...]
 
 
-def approach_allowed(cam_to_world: np.ndarray, max_approach_up: float) -> np.ndarray:
-    """(V,) whether each view's approach direction (camera +Z, world frame) rises at most
-    ``max_approach_up`` (world z component of the unit vector); poses (V, 4, 4)."""
-    return np.asarray(cam_to_world)[:, 2, 2] <= max_approach_up
-
-
 def view_grasp_pose(cam_to_world: np.ndarray, point_cam: np.ndarray,
                     angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
     """World position (3,) metres and gripper orientation [x, y, z, w] of a view grasp.
@@ -255,9 +250,8 @@ def _blocked(world: World, gripper: Gripper, position: np.ndarray, orientation: 
     """Whether the gripper, opened as for the attempt and placed at the grasp pose, touches
     anything but the target body (the caller restores the saved state afterwards)."""
     opening = settings.gripper.clamp_width(width_m + settings.execution.width_margin_m)
-    gripper.teleport(position, orientation, opening)
-    p.performCollisionDetection(physicsClientId=world.client)
-    return bool(gripper.bodies_in_contact() - {body})
+    return gripper_blocked(world.client, gripper, [(position, orientation)], opening,
+                           body) is not None
 
 
 def _nearest_basket(world: World, body: int) -> BasketRegion:
