@@ -12,7 +12,6 @@ from mvlab.grasp.annealing import (
     GraspCandidate,
     anneal,
     refine,
-    wrap_angle,
 )
 from mvlab.grasp.fitness import (
     FitnessSettings,
@@ -21,6 +20,7 @@ from mvlab.grasp.fitness import (
     prepare_candidates,
     thin_to_voxels,
 )
+from mvlab.grasp.representation import wrap_grasp_angle
 from mvlab.grasp.synthesis import object_pixels, pixel_centres_m, synthesize_grasps
 from mvlab.sim.gripper import GripperGeometry
 
@@ -223,7 +223,7 @@ def test_synthesized_grasps_sit_on_the_object_and_close_across_it(box):
                                    pixel_centres_m([[g.grasp.u, g.grasp.v]], PIXEL_M, VIEW_K)[0])
         assert g.grasp_point_cam[2] == pytest.approx(TOP_Z)
     for g in grasps[:10]:
-        assert abs(wrap_angle(g.grasp.angle)) < 0.25
+        assert abs(wrap_grasp_angle(g.grasp.angle)) < 0.25
         # Just wider than the box seen from the grasp point: 2 (2 cm + |x|), plus a little.
         assert 0.04 < g.width_m < 2 * (0.02 + abs(g.grasp_point_cam[0])) + 0.012
 

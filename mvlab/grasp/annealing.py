@@ -29,6 +29,7 @@ from mvlab.grasp.fitness import (
     FitnessTerms,
     prepare_candidates,
 )
+from mvlab.grasp.representation import wrap_grasp_angle
 
 
 @dataclass(frozen=True)
@@ -85,11 +86,6 @@ class Refinement:
     initial_fitness: np.ndarray
 
 
-def wrap_angle(phi: np.ndarray) -> np.ndarray:
-    """Closing angles (radians) mapped to [-pi/2, pi/2), where phi and phi + pi coincide."""
-    return np.mod(np.asarray(phi, dtype=np.float64) + np.pi / 2, np.pi) - np.pi / 2
-
-
 def anneal(candidates: CandidateSet, phi0: np.ndarray, width0_m: np.ndarray,
            settings: AnnealingSettings, rng: np.random.Generator) -> Refinement:
     """Refine all candidates' angles and openings from starting values (C,) (rad, metres)."""
@@ -99,7 +95,7 @@ def anneal(candidates: CandidateSet, phi0: np.ndarray, width0_m: np.ndarray,
     if settings.min_width_m > candidates.stroke_m:
         raise ValueError(f"AnnealingSettings.min_width_m ({settings.min_width_m}) exceeds the "
                          f"gripper stroke ({candidates.stroke_m})")
-    phi = wrap_angle(phi0).reshape(-1)
+    phi = wrap_grasp_angle(phi0).reshape(-1)
     width = np.clip(np.asarray(width0_m, dtype=np.float64).reshape(-1), settings.min_width_m,
                     candidates.stroke_m)
     terms = candidates.evaluate(phi, width)
@@ -110,7 +106,7 @@ def anneal(candidates: CandidateSet, phi0: np.ndarray, width0_m: np.ndarray,
     for temperature in settings.temperatures():
         scale = steps * np.sqrt(temperature / settings.start_temperature)
         step = rng.normal(size=(candidates.count, 2)) * scale
-        new_phi = wrap_angle(phi + step[:, 0])
+        new_phi = wrap_grasp_angle(phi + step[:, 0])
         leap = rng.random(candidates.count) < settings.angle_jump_probability
         new_phi[leap] = rng.uniform(-np.pi / 2, np.pi / 2, size=int(leap.sum()))
         new_width = np.clip(width + step[:, 1], settings.min_width_m, candidates.stroke_m)

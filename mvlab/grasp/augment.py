@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.ndimage import affine_transform
 
-from mvlab.grasp.representation import Grasp2D
+from mvlab.grasp.representation import Grasp2D, wrap_grasp_angle
 
 
 @dataclass(frozen=True)
@@ -33,11 +33,6 @@ class AugmentSettings:
             raise ValueError(f"AugmentSettings.zoom_range must be 0 < low <= high, got {low, high}")
         if self.max_rotation_rad < 0 or self.max_shift_px < 0:
             raise ValueError("AugmentSettings: max_rotation_rad and max_shift_px must be >= 0")
-
-
-def wrap_grasp_angle(angle: float | np.ndarray) -> float | np.ndarray:
-    """Grasp angle (radians) in [-pi/2, pi/2): a parallel-jaw grasp is symmetric under pi."""
-    return np.mod(np.asarray(angle) + np.pi / 2.0, np.pi) - np.pi / 2.0
 
 
 def transform_view(

@@ -22,6 +22,11 @@ FINGER_RADIUS_M = 0.025
 """Delta of the paper: the grasp depth is the nearest surface within this distance (metres)."""
 
 
+def wrap_grasp_angle(angle: float | np.ndarray) -> float | np.ndarray:
+    """Grasp angle (radians) in [-pi/2, pi/2): a parallel-jaw grasp is symmetric under pi."""
+    return np.mod(np.asarray(angle, dtype=np.float64) + np.pi / 2.0, np.pi) - np.pi / 2.0
+
+
 @dataclass(frozen=True)
 class Grasp2D:
     """Planar grasp ``<(u, v), phi, w, q>`` in a view image.
