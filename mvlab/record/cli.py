@@ -1,9 +1,11 @@
-"""``mvlab-rec``: inspect, export, recover and convert mvlab recordings."""
+"""``mvlab-rec``: inspect, export and recover mvlab recordings (the console script adds rerun
+conversion and viewing from ``mvlab.inspect.cli``)."""
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from mvlab.record.reader import RecordingInfo, read_info
 from mvlab.record.recover import recover
@@ -64,15 +66,9 @@ def _recover(args: argparse.Namespace) -> str:
     )
 
 
-def _rerun(args: argparse.Namespace) -> str:
-    from mvlab.inspect.rerun import write_rrd
-
-    out = write_rrd(args.file, args.output, overwrite=args.force)
-    return f"wrote {out}"
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """Argument parser with the info / export / recover / rerun subcommands."""
+def build_parser(add_commands: Callable[[Any], None] | None = None) -> argparse.ArgumentParser:
+    """Argument parser with the info / export / recover subcommands; ``add_commands(subparsers)``
+    adds those of higher layers (``mvlab-rec`` is ``mvlab.inspect.cli``: rerun, view)."""
     parser = argparse.ArgumentParser(prog="mvlab-rec", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
 
@@ -92,18 +88,15 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("output", type=Path)
     rec.add_argument("--force", action="store_true", help="replace an existing output")
     rec.set_defaults(run=_recover)
-
-    rerun = commands.add_parser("rerun", help="write a rerun .rrd with a blueprint")
-    rerun.add_argument("file", type=Path)
-    rerun.add_argument("-o", "--output", type=Path, required=True, help="OUT.rrd")
-    rerun.add_argument("--force", action="store_true", help="replace an existing output")
-    rerun.set_defaults(run=_rerun)
+    if add_commands is not None:
+        add_commands(commands)
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run one subcommand; bad input prints one error line and returns 1."""
-    args = build_parser().parse_args(argv)
+def main(argv: Sequence[str] | None = None, parser: argparse.ArgumentParser | None = None) -> int:
+    """Run one subcommand of ``parser`` (default :func:`build_parser`); bad input prints one
+    error line and returns 1."""
+    args = (parser or build_parser()).parse_args(argv)
     try:
         print(args.run(args))
     except (ValueError, OSError) as error:

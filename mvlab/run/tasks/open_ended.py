@@ -25,6 +25,9 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     settings = ProtocolSettings(tau=cfg.protocol.tau, breakpoint=cfg.protocol.breakpoint,
                                 teach_views=cfg.protocol.teach_views)
     make_agent = agent_factory(cfg)
+    # where the asked clouds live, so `mvlab-rec rerun` can show the views (None: a PCD dataset)
+    path = getattr(source, "path", None)
+    views_source = None if path is None else str(path)
     clock = iter(range(0, 1 << 62, EVENT_NS))
 
     def emit(event: dict) -> None:
@@ -33,8 +36,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     results = []
     for i in range(cfg.experiments):
         ctx.recorder.log_event("Episode", {"episode": i, "event": "start", "seed": ctx.seed + i,
-                                           "categories": len(pool), "views": len(index)},
-                               next(clock))
+                                           "categories": len(pool), "views": len(index),
+                                           "views_source": views_source}, next(clock))
         results.append(run_experiment(make_agent(), pool, ctx.seed + i, settings, i, emit,
                                       features=lambda view_id: features[index[view_id]]))
         ctx.recorder.boundary()
