@@ -43,9 +43,10 @@ Event fields (JSON Schemas in ``EVENT_SCHEMAS``; ``?`` marks nullable, ``+`` ext
 
 - mvlab.Interaction: experiment, iteration, action (teach|ask|correct), category, predicted?,
   correct?, view_id, known_categories, stored_instances, window_accuracy?
-- mvlab.GraspAttempt +: episode, attempt, object_id, category?, method, view {setup, index},
-  pose {position [x, y, z] metres, orientation [x, y, z, w]} in the world frame, width_m,
-  quality, outcome (success|failure), reason?
+- mvlab.GraspAttempt +: episode, attempt, object_id, category?, method, view {setup, index?},
+  pose? {position [x, y, z] metres, orientation [x, y, z, w]} in the world frame, width_m,
+  quality, outcome (success|failure), reason? (pose and view.index are null where a method
+  found no grasp or used no view: grasp evaluation)
 - mvlab.SceneSpec +: seed, objects [{instance_id, category?, urdf, scale, position (metres),
   orientation_xyzw}]
 - mvlab.Episode +: episode, event (start|end|summary)
@@ -172,9 +173,14 @@ EVENT_SCHEMAS: dict[str, dict] = {
             "category": _NULLABLE_STRING,
             "method": {"type": "string"},
             "view": _object(
-                {"setup": {"type": "string"}, "index": {"type": "integer"}}, extra=True
+                {"setup": {"type": "string"}, "index": {"type": ["integer", "null"]}}, extra=True
             ),
-            "pose": _object({"position": _VEC3, "orientation": _QUAT_XYZW}, extra=False),
+            "pose": {
+                "anyOf": [
+                    _object({"position": _VEC3, "orientation": _QUAT_XYZW}, extra=False),
+                    {"type": "null"},
+                ]
+            },
             "width_m": {"type": "number"},
             "quality": {"type": "number"},
             "outcome": {"type": "string", "enum": ["success", "failure"]},

@@ -264,6 +264,36 @@ class TrainGraspTask:
     progress: bool = True
 
 
+@dataclass
+class GraspEvalTask:
+    """Grasp evaluation, methods side by side on the same seeded scenes (paper V-D, Table III).
+
+    scenario: isolated | packed | pile | clutter (protocols in mvlab/episodes/grasp_eval.py);
+    method: one of ours | ours_topdown | ours_random | antipodal, or a list of them;
+    object_set: ycb (the directory object_root) or library_heldout (procedural-library
+    instances grasp_data never trains on: indices [dataset.instances_per_category, + heldout_
+    instances) of every category); rounds: None = the scenario's default (isolated 10 per
+    object, packed / pile 25, clutter 10); top_k: decoded grasps tried per view;
+    max_approach_up: largest world z of a feasible approach direction; record_frames: log the
+    camera frame and object clouds at every decision.
+    """
+
+    name: str = "grasp_eval"
+    scenario: str = "isolated"
+    method: Any = "ours"
+    object_set: str = "ycb"
+    object_root: str = "../shared/ycb"
+    heldout_instances: int = 2
+    rounds: int | None = None
+    attempts_per_placement: int = 3
+    crowded_objects: int = 5
+    clutter_objects: int = 15
+    top_k: int = 5
+    max_approach_up: float = 0.0
+    record_frames: bool = True
+    progress: bool = True
+
+
 TASKS: dict[str, type] = {
     "scene_capture": SceneCaptureTask,
     "make_dataset": MakeDatasetTask,
@@ -271,6 +301,7 @@ TASKS: dict[str, type] = {
     "offline_cv": OfflineCVTask,
     "grasp_data": GraspDataTask,
     "train_grasp": TrainGraspTask,
+    "grasp_eval": GraspEvalTask,
 }
 
 

@@ -90,7 +90,10 @@ class SceneConfig:
     box (pile) centred on the workspace; clearance: free distance between isolated objects; gap:
     between packed objects; drop_pause: time simulated after each drop in piles and clutter;
     clutter_margin: distance from the workspace edges kept free when dropping clutter;
-    fence_height: height of the temporary fence around the workspace while clutter settles.
+    fence_height: height of the temporary fence around the workspace while clutter settles;
+    isolated_drop_side: None, isolated objects stand upright anywhere in the workspace; a side
+    (metres), each is dropped at a random orientation over a square of that side on the
+    workspace centre and settles in a random resting pose (the grasp evaluation's placements).
     """
 
     settle_max_time: float = 4.0
@@ -105,6 +108,7 @@ class SceneConfig:
     drop_pause: float = 0.15
     clutter_margin: float = 0.04
     fence_height: float = 0.10
+    isolated_drop_side: float | None = None
     max_tries: int = 500
 
 
@@ -118,7 +122,8 @@ def generate_scene_from_seed(world: World, kind: str, objects: Sequence[ObjectSp
                              config: SceneConfig | None = None) -> SceneSpec:
     """Reset the world, lay out `objects` as a scene of `kind`, settle it and record it.
 
-    isolated: upright at random yaw, at random places in the workspace, `clearance` apart.
+    isolated: upright at random yaw, at random places in the workspace, `clearance` apart (or
+    dropped near the centre, see SceneConfig.isolated_drop_side).
     packed: upright at random yaw, side by side without overlap in a small central region.
     pile: dropped at random orientations into a small temporary box, which is then removed.
     clutter: dropped at random orientations over the whole workspace inside a temporary fence
@@ -242,6 +247,9 @@ def _upright_layout(world: World, objects: list[ObjectSpec], rng: np.random.Gene
 
 def _isolated(world: World, objects: list[ObjectSpec], rng: np.random.Generator,
               cfg: SceneConfig) -> None:
+    if cfg.isolated_drop_side is not None:
+        _drop(world, objects, rng, _region(world, cfg.isolated_drop_side), [], cfg)
+        return
     _upright_layout(world, objects, rng, cfg.clearance, cfg.max_tries, "isolated", None, 1.0)
 
 

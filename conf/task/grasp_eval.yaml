@@ -1,0 +1,3 @@
+defaults:
+  - /schema/task@_here_: grasp_eval
+  - _self_

@@ -1,0 +1,142 @@
+"""Grasp evaluation (paper V-D, Table III): methods side by side on the same seeded scenes.
+
+``task.method`` is one method or a list; each runs every round of ``task.scenario`` (see
+``mvlab.episodes.grasp_eval`` for the protocols). The session records, per method and round,
+``/episode`` start and end, the round's ``/scene``, the camera frame and object clouds at every
+decision, and every attempt on ``/grasp/attempt``. The summary holds one block of figures per
+method (``methods.<name>``), recomputable from the recording (``summary_from_recording``).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from omegaconf import DictConfig, ListConfig
+from tqdm import tqdm
+
+from mvlab.run.context import RunContext
+
+DEFAULT_ROUNDS = {"isolated": 10, "packed": 25, "pile": 25, "clutter": 10}
+OBJECT_SETS = ("ycb", "library_heldout")
+METHOD_NS = 10**15  # logical time between the methods of a session (10^6 rounds each)
+
+
+def method_names(value) -> list[str]:
+    """task.method as a list of names (one name or a list)."""
+    names = [str(v) for v in value] if isinstance(value, ListConfig | list | tuple) else [
+        str(value)]
+    if not names or len(set(names)) < len(names):
+        raise ValueError(f"task.method: name one method or a list of distinct ones, got {names}")
+    return names
+
+
+def evaluation_objects(cfg: DictConfig, ctx: RunContext) -> list:
+    """The objects of task.object_set.
+
+    ycb: the URDF folders of task.object_root. library_heldout: instances
+    [n, n + task.heldout_instances) of every category of the procedural library, where n =
+    dataset.instances_per_category, with dataset.seed: grasp_data trains on instances [0, n)
+    of the same seed, so these are never trained on.
+    """
+    task = cfg.task
+    if task.object_set == "ycb":
+        from mvlab.sim.urdf_set import urdf_object_set
+
+        root = Path(str(task.object_root)).expanduser()
+        if not root.is_dir():
+            raise ValueError(f"task.object_root={task.object_root!r}: no such directory; it must "
+                             "hold one folder per object with its URDF (the YCB set, "
+                             "../shared/ycb)")
+        objects = urdf_object_set(root)
+        if not objects:
+            raise ValueError(f"task.object_root={task.object_root!r} holds no */*.urdf objects")
+        return objects
+    if task.object_set == "library_heldout":
+        from mvlab.sim.library import build_instance, select_categories
+
+        first = int(cfg.dataset.instances_per_category)
+        return [build_instance(c, i, int(cfg.dataset.seed), ctx.cache_dir / "objects")
+                for c in select_categories(cfg.dataset.categories)
+                for i in range(first, first + int(task.heldout_instances))]
+    raise ValueError(f"task.object_set={task.object_set!r}: choose one of {OBJECT_SETS}")
+
+
+def eval_settings(cfg: DictConfig):
+    """EvalSettings of the task config."""
+    from mvlab.episodes.grasp_eval import EvalSettings
+    from mvlab.sim.gripper import GripperGeometry
+
+    t = cfg.task
+    rounds = DEFAULT_ROUNDS.get(str(t.scenario), 1) if t.rounds is None else int(t.rounds)
+    return EvalSettings(
+        scenario=str(t.scenario), rounds=rounds,
+        attempts_per_placement=int(t.attempts_per_placement),
+        crowded_objects=int(t.crowded_objects), clutter_objects=int(t.clutter_objects),
+        record_frames=bool(t.record_frames), gripper=GripperGeometry())
+
+
+def grasp_methods(cfg: DictConfig, names: list[str]) -> dict:
+    """Each named method, built with the run's network, views and gripper settings."""
+    from mvlab.episodes.picking import make_method
+    from mvlab.grasp.decode import DecodeSettings
+    from mvlab.run.recognition import projection_of, viewpoint_setup_of
+
+    net = None
+    if any(name != "antipodal" for name in names):
+        import torch
+
+        from mvlab.grasp.checkpoint import load_checkpoint
+
+        torch.set_num_threads(int(cfg.torch_threads))
+        net, _, _ = load_checkpoint(cfg.grasp_checkpoint)
+    return {name: make_method(name, net=net, setup=viewpoint_setup_of(cfg),
+                              projection=projection_of(cfg),
+                              decode=DecodeSettings(top_k=int(cfg.task.top_k)),
+                              max_approach_up=float(cfg.task.max_approach_up))
+            for name in names}
+
+
+def summary_from_recording(path: Path) -> dict:
+    """Per-method figures recomputed from a grasp_eval session's /grasp/attempt and /episode."""
+    from mvlab.episodes.grasp_eval import summarize
+    from mvlab.record import Recording
+
+    attempts: dict[str, list] = {}
+    rounds: dict[str, list] = {}
+    with Recording(path) as rec:
+        for m in rec.messages("/grasp/attempt"):
+            attempts.setdefault(m.value["method"], []).append(m.value)
+        for m in rec.messages("/episode"):
+            if m.value["event"] == "end" and "method" in m.value:
+                rounds.setdefault(m.value["method"], []).append(m.value)
+    return {name: summarize(attempts.get(name, []), rounds[name]) for name in rounds}
+
+
+def run(cfg: DictConfig, ctx: RunContext) -> dict:
+    from mvlab.episodes.grasp_eval import run_round, summarize
+    from mvlab.episodes.picking import make_picker
+
+    names = method_names(cfg.task.method)
+    settings = eval_settings(cfg)
+    objects = evaluation_objects(cfg, ctx)
+    methods = grasp_methods(cfg, names)
+    rounds = settings.round_count(len(objects))
+    summary: dict = {"scenario": settings.scenario, "object_set": str(cfg.task.object_set),
+                     "objects": len(objects), "rounds": rounds, "methods": {}}
+    for k, name in enumerate(names):
+        picker = make_picker(methods[name])
+        start = time.perf_counter()
+        attempts, ends = [], []
+        for r in tqdm(range(rounds), desc=f"{name} {settings.scenario}", unit="round",
+                      disable=not cfg.task.progress):
+            result = run_round(picker, name, objects, settings, ctx.seed, r, ctx.recorder,
+                               k * METHOD_NS)
+            attempts += result.attempts
+            ends.append(result.end_event(name, settings.scenario))
+        figures = summarize(attempts, ends)
+        figures["seconds"] = time.perf_counter() - start
+        figures["seconds_per_round"] = figures["seconds"] / rounds
+        summary["methods"][name] = figures
+    return summary
+
