@@ -23,13 +23,20 @@ def synthetic_settings(cfg: DictConfig):
 
 
 def view_source(cfg: DictConfig, ctx: RunContext):
-    """The dataset's views: a replayed recording, the synthetic dataset, or a PCD dataset."""
-    from mvlab.data.sources import PcdViews, RecordedViews
+    """The dataset's views: a replayed recording (source=replay), else ``dataset_source``."""
+    from mvlab.data.sources import RecordedViews
 
     if cfg.source.kind.value == "replay":
         if not cfg.source.path:
             raise ValueError("source=replay needs source.path=<recording.mcap>")
         return RecordedViews(cfg.source.path)
+    return dataset_source(cfg, ctx)
+
+
+def dataset_source(cfg: DictConfig, ctx: RunContext):
+    """The configured dataset itself: the synthetic dataset, or a PCD dataset."""
+    from mvlab.data.sources import PcdViews
+
     name = cfg.dataset.name
     if name == "synthetic":
         from mvlab.data.synthetic_dataset import synthetic_dataset
