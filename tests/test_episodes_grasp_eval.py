@@ -1,0 +1,152 @@
+"""Grasp evaluation: seeded rounds, the same scenes for every method, the stopping rules, the
+feasibility check, the antipodal baseline on a box, and summaries recomputed from recordings."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+
+from mvlab.episodes.grasp_eval import EvalSettings, run_round, summarize, wilson_interval
+from mvlab.episodes.picking import PickResult, make_method, make_picker
+from mvlab.record import Recording
+from mvlab.run.app import CONF_DIR, run_task
+from mvlab.run.config import register_configs
+from mvlab.run.tasks.grasp_eval import summary_from_recording
+from mvlab.sim.feasibility import Infeasible, placement_check
+from mvlab.sim.gripper import Gripper
+from mvlab.sim.objects import ObjectSpec
+from mvlab.sim.world import World
+
+BOX_URDF = """<?xml version="1.0"?>
+<robot name="{name}">
+  <link name="base">
+    <inertial><mass value="0.15"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0"
+      izz="1e-4"/></inertial>
+    <visual><geometry><box size="{x} {y} {z}"/></geometry></visual>
+    <collision><geometry><box size="{x} {y} {z}"/></geometry></collision>
+  </link>
+</robot>
+"""
+SIZES = {"box_a": (0.05, 0.04, 0.07), "box_b": (0.06, 0.05, 0.05), "box_c": (0.045, 0.045, 0.09),
+         "box_d": (0.05, 0.03, 0.06), "box_e": (0.04, 0.04, 0.05)}
+
+
+@pytest.fixture(scope="module")
+def box_root(tmp_path_factory) -> Path:
+    """A directory of URDF folders (the layout of the YCB set) holding five boxes."""
+    root = tmp_path_factory.mktemp("boxes")
+    for name, (x, y, z) in SIZES.items():
+        (root / name).mkdir()
+        (root / name / f"{name}.urdf").write_text(BOX_URDF.format(name=name, x=x, y=y, z=z))
+    return root
+
+
+@pytest.fixture(scope="module")
+def boxes(box_root) -> list[ObjectSpec]:
+    from mvlab.sim.urdf_set import urdf_object_set
+
+    return urdf_object_set(box_root)
+
+
+def failing(world, gripper, body, cloud, basket, rng) -> PickResult:
+    return PickResult(None, False, False, "nothing_grasped")
+
+
+def succeeding(world, gripper, body, cloud, basket, rng) -> PickResult:
+    """Puts the object into the basket by hand."""
+    world.set_pose(body, np.array([*basket.drop_xy, basket.aabb_min[2] + 0.05]),
+                   np.array([0.0, 0.0, 0.0, 1.0]))
+    return PickResult(None, bool(basket.contains(*world.aabb(body))), True, None)
+
+
+def strip_timing(attempts):
+    return [{k: v for k, v in a.items() if k != "decision_ms"} for a in attempts]
+
+
+def test_scripted_pickers_follow_the_pile_rule(boxes):
+    settings = EvalSettings("pile", rounds=1)
+    stuck = run_round(failing, "fail", boxes, settings, seed=0, round_index=0)
+    assert stuck.placed == 5 and len(stuck.attempts) == 3 and stuck.removed == 0
+    assert [a["reason"] for a in stuck.attempts] == ["nothing_grasped"] * 3
+    cleared = run_round(succeeding, "succeed", boxes, settings, seed=0, round_index=0)
+    assert cleared.cleared and len(cleared.attempts) == cleared.placed == 5
+    assert cleared.scene == stuck.scene  # the round's scene does not depend on the method
+
+
+def test_same_seed_same_attempts_and_every_method_the_same_scenes(boxes):
+    settings = EvalSettings("pile", rounds=2)
+    picker = make_picker(make_method("antipodal"))
+    first = [run_round(picker, "antipodal", boxes, settings, 4, r) for r in range(2)]
+    again = run_round(picker, "antipodal", boxes, settings, 4, 1)
+    assert strip_timing(first[1].attempts) == strip_timing(again.attempts)
+    assert any(a["outcome"] == "success" for a in first[1].attempts)
+    scripted = [run_round(failing, "fail", boxes, settings, 4, r) for r in range(2)]
+    assert [r.scene for r in scripted] == [r.scene for r in first]
+    assert first[0].scene != first[1].scene
+
+
+def test_antipodal_baseline_grasps_an_isolated_box(boxes):
+    settings = EvalSettings("isolated", rounds=1, attempts_per_placement=1)
+    result = run_round(make_picker(make_method("antipodal")), "antipodal", boxes, settings, 0, 0)
+    (attempt,) = result.attempts
+    assert attempt["outcome"] == "success" and attempt["lifted"], attempt
+    assert result.cleared and attempt["pose"] is not None
+
+
+def test_feasibility_rejects_from_below_and_a_neighbour(boxes):
+    with World() as world:
+        z = world.table_top_z
+        target = world.load_object(boxes[0], (0.55, 0.0, z + 0.035))
+        gripper = Gripper(world.client)
+        down = np.array([1.0, 0.0, 0.0, 0.0])  # gripper +Z pointing down (180 deg about X)
+        grasp = np.array([0.55, 0.0, z + 0.05])
+        assert placement_check(world.client, gripper, grasp, down, 0.05, target) is None
+        up = np.array([0.0, 0.0, 0.0, 1.0])  # +Z pointing up: from below the table
+        assert placement_check(world.client, gripper, grasp, up, 0.05, target) == \
+            Infeasible.FROM_BELOW
+        # closing along world y: free alone, but the opened finger lands in a neighbour 17 mm away
+        along_y = np.array([0.7071068, 0.7071068, 0.0, 0.0])
+        assert placement_check(world.client, gripper, grasp, along_y, 0.05, target) is None
+        world.load_object(boxes[1], (0.55, 0.062, z + 0.025))
+        assert placement_check(world.client, gripper, grasp, along_y, 0.05, target) == \
+            Infeasible.BLOCKED_AT_GRASP
+        assert gripper.pose()[0][2] > 2.0  # parked again
+
+
+def test_wilson_interval():
+    low, high = wilson_interval(8, 10)
+    assert low == pytest.approx(0.4902, abs=1e-3) and high == pytest.approx(0.9433, abs=1e-3)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def compose_config(*overrides: str):
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+def test_task_summary_is_recomputed_from_the_recording(box_root, tmp_path):
+    cfg = compose_config("task=grasp_eval", "task.scenario=pile", "task.rounds=1",
+                         "task.method=[antipodal]", f"task.object_root={box_root}",
+                         "task.progress=false", "seed=2")
+    summary = run_task(cfg, tmp_path)
+    figures = summary["methods"]["antipodal"]
+    assert summary_from_recording(tmp_path / "session.mcap") == {
+        "antipodal": {k: v for k, v in figures.items() if not k.startswith("seconds")}}
+    with Recording(tmp_path / "session.mcap") as rec:
+        attempts = [m.value for m in rec.messages("/grasp/attempt")]
+        ends = [m.value for m in rec.messages("/episode") if m.value["event"] == "end"]
+        assert {m.topic for m in rec.messages()} >= {"/scene", "/camera/rgb", "/camera/depth",
+                                                       "/objects/cloud", "/episode"}
+    assert len(attempts) == figures["attempts"] >= 1
+    assert summarize(attempts, ends)["successes"] == figures["successes"]
+    assert {"method", "scenario", "round", "attempt", "object_id", "category", "view", "pose",
+            "width_m", "quality", "outcome", "reason", "lifted", "image_grasp"} <= set(attempts[0])
+
+
+def test_missing_object_root_is_a_clear_error(tmp_path):
+    cfg = compose_config("task=grasp_eval", f"task.object_root={tmp_path / 'nowhere'}",
+                         "task.method=antipodal")
+    with pytest.raises(ValueError, match="task.object_root=.*no such directory"):
+        run_task(cfg, tmp_path / "run")
