@@ -11,8 +11,9 @@ Methods (``make_method``):
 * ``ours`` (the paper): the object's grasp views of the viewpoint setup, each view's axis taken
   from whichever side faces free space (its approach not rising from below the table); views in
   order of falling viewpoint entropy; the grasp network on a view, its decoded grasps (top_k)
-  tried in order of quality until one is feasible (``mvlab.sim.feasibility``); the next view
-  only when none is.
+  lifted to the world (the nearest visible surface, then ``GraspSettings.grasp_depth_m``
+  further along the approach) and tried in order of quality until one is feasible
+  (``mvlab.sim.feasibility``); the next view only when none is.
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
 * ``ours_random``: the same on the setup's views in a random order (a random feasible view).
 * ``antipodal``: the analytic baseline of ``mvlab.grasp.antipodal``, same feasibility check.
@@ -170,13 +171,15 @@ class ViewGraspMethod:
                                              depth_m)
                 if not world_grasp.is_valid:
                     continue
-                if placement_check(world.client, gripper, world_grasp.position,
-                                   world_grasp.quaternion, world_grasp.width, body,
-                                   self.execution, self.max_approach_up) is not None:
+                position = world_grasp.position + self.execution.grasp_depth_m * (
+                    batch.cam_to_world[index][:3, 2])
+                if placement_check(world.client, gripper, position, world_grasp.quaternion,
+                                   world_grasp.width, body, self.execution,
+                                   self.max_approach_up) is not None:
                     continue
                 key = f"{index}{'-flipped' if flipped[index] else ''}"
                 return GraspDecision(
-                    position=world_grasp.position, orientation=world_grasp.quaternion,
+                    position=position, orientation=world_grasp.quaternion,
                     width_m=float(world_grasp.width), quality=float(world_grasp.quality),
                     view={"setup": setup_name, "index": int(index), "key": key},
                     image_grasp={"u": g.u, "v": g.v, "angle": g.angle, "width": g.width},

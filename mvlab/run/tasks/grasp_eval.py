@@ -65,7 +65,7 @@ def evaluation_objects(cfg: DictConfig, ctx: RunContext) -> list:
 def eval_settings(cfg: DictConfig):
     """EvalSettings of the task config."""
     from mvlab.episodes.grasp_eval import EvalSettings
-    from mvlab.sim.gripper import GripperGeometry
+    from mvlab.run.grasping import gripper_geometry, world_config
 
     t = cfg.task
     rounds = DEFAULT_ROUNDS.get(str(t.scenario), 1) if t.rounds is None else int(t.rounds)
@@ -73,13 +73,15 @@ def eval_settings(cfg: DictConfig):
         scenario=str(t.scenario), rounds=rounds,
         attempts_per_placement=int(t.attempts_per_placement),
         crowded_objects=int(t.crowded_objects), clutter_objects=int(t.clutter_objects),
-        record_frames=bool(t.record_frames), gripper=GripperGeometry())
+        record_frames=bool(t.record_frames), gripper=gripper_geometry(cfg),
+        world=world_config(cfg))
 
 
 def grasp_methods(cfg: DictConfig, names: list[str]) -> dict:
     """Each named method, built with the run's network, views and gripper settings."""
     from mvlab.episodes.picking import make_method
     from mvlab.grasp.decode import DecodeSettings
+    from mvlab.run.grasping import grasp_settings
     from mvlab.run.recognition import projection_of, viewpoint_setup_of
 
     net = None
@@ -93,6 +95,7 @@ def grasp_methods(cfg: DictConfig, names: list[str]) -> dict:
     return {name: make_method(name, net=net, setup=viewpoint_setup_of(cfg),
                               projection=projection_of(cfg),
                               decode=DecodeSettings(top_k=int(cfg.task.top_k)),
+                              execution=grasp_settings(cfg),
                               max_approach_up=float(cfg.task.max_approach_up))
             for name in names}
 
@@ -116,6 +119,7 @@ def summary_from_recording(path: Path) -> dict:
 def run(cfg: DictConfig, ctx: RunContext) -> dict:
     from mvlab.episodes.grasp_eval import run_round, summarize
     from mvlab.episodes.picking import make_picker
+    from mvlab.run.grasping import grasp_settings
 
     names = method_names(cfg.task.method)
     settings = eval_settings(cfg)
@@ -125,7 +129,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     summary: dict = {"scenario": settings.scenario, "object_set": str(cfg.task.object_set),
                      "objects": len(objects), "rounds": rounds, "methods": {}}
     for k, name in enumerate(names):
-        picker = make_picker(methods[name])
+        picker = make_picker(methods[name], grasp_settings(cfg))
         start = time.perf_counter()
         attempts, ends = [], []
         for r in tqdm(range(rounds), desc=f"{name} {settings.scenario}", unit="round",
