@@ -294,6 +294,34 @@ class GraspEvalTask:
     progress: bool = True
 
 
+@dataclass
+class ClearTableTask:
+    """Clear the table (paper V-D, Fig. 1): teach, recognise, ask when unsure, grasp, sort.
+
+    objects: on the table per round, of ``categories`` categories drawn from the dataset's
+    (object_set=synthetic: held-out library instances, see the task module; a directory of URDF
+    folders: one object per folder, folder names as categories); scene: the layout (isolated =
+    objects apart, the paper's Fig. 11); baskets: category -> left | right (empty: alternate in
+    name order); teach_views: views of other instances the user teaches each category with;
+    ask_below: the robot asks when its confidence (posterior margin of the top two categories,
+    [0, 1]) is below it; method: the grasp method (``mvlab.episodes.picking``).
+    """
+
+    name: str = "clear_table"
+    objects: int = 5
+    categories: int = 5
+    scene: SceneKind = SceneKind.isolated
+    baskets: dict[str, str] = field(default_factory=dict)
+    teach_views: int = 3
+    ask_below: float = 0.3
+    rounds: int = 1
+    method: str = "ours"
+    object_set: str = "synthetic"
+    representation: RepresentationName = RepresentationName.learned
+    alpha: float = 1e-6  # as for open_ended
+    prior: Prior = Prior.empirical
+
+
 TASKS: dict[str, type] = {
     "scene_capture": SceneCaptureTask,
     "make_dataset": MakeDatasetTask,
@@ -302,6 +330,7 @@ TASKS: dict[str, type] = {
     "grasp_data": GraspDataTask,
     "train_grasp": TrainGraspTask,
     "grasp_eval": GraspEvalTask,
+    "clear_table": ClearTableTask,
 }
 
 

@@ -36,3 +36,22 @@ def object_physics(cfg: DictConfig) -> ObjectPhysics:
 def world_config(cfg: DictConfig, base: WorldConfig | None = None) -> WorldConfig:
     """``base`` (default WorldConfig()) with the run's object physics."""
     return replace(base or WorldConfig(), physics=object_physics(cfg))
+
+
+def grasp_method(cfg: DictConfig, name: str, **options):
+    """The grasp method ``name`` (``mvlab.episodes.picking.make_method``) with the run's grasp
+    network (``grasp_checkpoint``, loaded unless the method needs none), viewpoint setup,
+    projection and grasp motion settings; ``options`` go to ``make_method``."""
+    from mvlab.episodes.picking import make_method
+    from mvlab.run.recognition import projection_of, viewpoint_setup_of
+
+    net = None
+    if name != "antipodal":
+        import torch
+
+        from mvlab.grasp.checkpoint import load_checkpoint
+
+        torch.set_num_threads(int(cfg.torch_threads))
+        net, _, _ = load_checkpoint(cfg.grasp_checkpoint)
+    return make_method(name, net=net, setup=viewpoint_setup_of(cfg),
+                       projection=projection_of(cfg), execution=grasp_settings(cfg), **options)

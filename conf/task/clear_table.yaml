@@ -1,0 +1,3 @@
+defaults:
+  - /schema/task@_here_: clear_table
+  - _self_
