@@ -128,6 +128,11 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     rounds = settings.round_count(len(objects))
     summary: dict = {"scenario": settings.scenario, "object_set": str(cfg.task.object_set),
                      "objects": len(objects), "rounds": rounds, "methods": {}}
+    if any(name != "antipodal" for name in names):
+        from mvlab.record.digest import file_digest
+
+        summary["network"] = {"checkpoint": str(cfg.grasp_checkpoint),
+                              "digest": file_digest(cfg.grasp_checkpoint)[:12]}
     for k, name in enumerate(names):
         picker = make_picker(methods[name], grasp_settings(cfg))
         start = time.perf_counter()
