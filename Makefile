@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.mvlab-installed
 
-.PHONY: run test bench lint clean-venv grasp-model recognition-table
+.PHONY: run test bench lint clean-venv grasp-model recognition-table grasp-table
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "mvlab needs Python >= 3.11, found " + sys.version'
@@ -39,6 +39,17 @@ grasp-model: $(STAMP)
 	$(BIN)/mvlab task=grasp_data task.shard_start=100 hydra.run.dir=recordings/grasp_data/b & \
 	wait
 	$(BIN)/mvlab task=train_grasp task.output=mvlab/models/weights/grasp_net.pt
+
+# The grasp evaluation table of the README (paper Table III plus pile and clutter rows): every
+# method x scenario on the YCB set, orthographic views as in the paper, a Hydra sweep running two
+# jobs at a time (joblib launcher), then the table recomputed from the recordings.
+GRASP_TABLE := recordings/grasp_table
+grasp-table: $(STAMP)
+	$(BIN)/mvlab -m task=grasp_eval task.scenario=isolated,pile,packed,clutter \
+		task.method=ours,ours_topdown,ours_random,antipodal views=orthographic \
+		task.progress=false hydra/launcher=joblib hydra.launcher.n_jobs=2 \
+		hydra.sweep.dir=$(GRASP_TABLE)
+	$(BIN)/python -m analysis.grasp_table $(GRASP_TABLE) -o $(GRASP_TABLE)/grasp.md
 
 # The open-ended table of the README: 3 view setups x 3 modalities x 2 poolings, 10 experiments
 # each; stacked EfficientNet-Lite RGB encoders (the tuned best setup also on held-out seeds
