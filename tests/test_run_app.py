@@ -42,7 +42,8 @@ def test_sweep_records_failed_job_and_tabulates(tmp_path):
     result = mvlab("-m", "task=scene_capture", "task.episodes=1", "task.objects=2",
                    "task.object_set=random_urdfs,does_not_exist",
                    f"hydra.sweep.dir={sweep}", cwd=tmp_path)
-    assert result.returncode == 0, result.stderr
+    assert result.returncode == 1, result.stderr  # after the table, naming the failed job
+    assert "job 1 (" in result.stderr and "does_not_exist" in result.stderr.splitlines()[-1]
     statuses = [json.loads((sweep / str(i) / "summary.json").read_text())["status"]
                 for i in (0, 1)]
     assert statuses == ["ok", "error"]

@@ -14,6 +14,7 @@ import json
 import logging
 import os
 import traceback
+import warnings
 from pathlib import Path
 
 import hydra
@@ -23,38 +24,46 @@ from omegaconf import DictConfig, OmegaConf
 
 from mvlab.run.config import register_configs
 from mvlab.run.context import RunContext
+from mvlab.run.resume import config_digest, finished_summary
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 log = logging.getLogger("mvlab")
 
 
 def run_task(cfg: DictConfig, run_dir: Path) -> dict:
-    """Run the configured task with a recorder open on ``run_dir/session.mcap``."""
+    """Run the configured task with a recorder open on ``run_dir/session.mcap``.
+
+    ``summary.json`` is written whatever fails: the task, or what comes before it (importing
+    it, opening the recorder). ``config_digest`` in it lets ``resume=true`` skip the run.
+    """
     from mvlab.record import Recorder
 
     run_dir.mkdir(parents=True, exist_ok=True)
-    task = importlib.import_module(f"mvlab.run.tasks.{cfg.task.name}")
-    config_yaml = OmegaConf.to_yaml(cfg, resolve=True)
-    summary: dict = {"task": cfg.task.name, "seed": int(cfg.seed)}
-    with Recorder(
-        run_dir / "session.mcap", task=cfg.task.name, seed=int(cfg.seed), config_yaml=config_yaml
-    ) as recorder:
-        ctx = RunContext.create(cfg, run_dir, recorder)
-        try:
+    summary: dict = {"task": cfg.task.name, "seed": int(cfg.seed),
+                     "config_digest": config_digest(cfg)}
+    try:
+        task = importlib.import_module(f"mvlab.run.tasks.{cfg.task.name}")
+        config_yaml = OmegaConf.to_yaml(cfg, resolve=True)
+        with Recorder(run_dir / "session.mcap", task=cfg.task.name, seed=int(cfg.seed),
+                      config_yaml=config_yaml) as recorder:
+            ctx = RunContext.create(cfg, run_dir, recorder)
             summary.update(task.run(cfg, ctx))
-            summary["status"] = "ok"
-        except Exception as exc:  # recorded, then re-raised or kept by the caller
-            summary.update(status="error", error=f"{type(exc).__name__}: {exc}")
-            summary["traceback"] = traceback.format_exc()
-            raise
-        finally:
-            (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+        summary["status"] = "ok"
+    except Exception as exc:  # recorded, then re-raised or kept by the caller
+        summary.update(status="error", error=f"{type(exc).__name__}: {exc}")
+        summary["traceback"] = traceback.format_exc()
+        raise
+    finally:
+        (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     return summary
 
 
 def _hydra_entry(cfg: DictConfig) -> None:
     hc = HydraConfig.get()
     run_dir = Path(hc.runtime.output_dir)
+    if cfg.resume and finished_summary(cfg, run_dir) is not None:
+        log.info("resume: %s holds an ok summary.json of this config; skipped", run_dir)
+        return
     try:
         summary = run_task(cfg, run_dir)
     except Exception:
@@ -62,7 +71,8 @@ def _hydra_entry(cfg: DictConfig) -> None:
             log.exception("task %s failed; status recorded in %s", cfg.task.name, run_dir)
             return
         raise
-    figures = {k: v for k, v in summary.items() if k not in ("task", "seed", "status")}
+    figures = {k: v for k, v in summary.items()
+               if k not in ("task", "seed", "status", "config_digest")}
     print(json.dumps(figures.get("mean", figures), indent=2, default=float)[:4000])
     print(f"recording: {run_dir / 'session.mcap'}")
     print(f"summary:   {run_dir / 'summary.json'}")
@@ -71,6 +81,8 @@ def _hydra_entry(cfg: DictConfig) -> None:
 def main() -> None:
     # torch's OpenMP threads spin while idle by default, which stalls sweeps sharing few cores
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    # conf/hydra/launcher/<plugin>.yaml extend the plugin's schema of the same name on purpose
+    warnings.filterwarnings("ignore", message=r"\s*'hydra/launcher/\w+' is validated against")
     register_configs()
     hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")(
         _hydra_entry

@@ -1,0 +1,12 @@
+# Each job of a sweep is a Ray task (needs the cluster extra: pip install -e '.[cluster]').
+# address: null starts a Ray instance inside this process; "auto" or host:port joins a
+# running cluster (`ray start --head` on one machine, `ray start --address=...` on the others).
+# Run directories, caches and the grasp checkpoint must be on storage every node sees.
+ray:
+  init:
+    address: null
+    # null: Ray's default; must stay null when joining a running cluster (the plugin would
+    # otherwise ask for 75 MB, which ray.init refuses there)
+    object_store_memory: null
+  remote:
+    num_cpus: 1  # CPUs Ray reserves for each job

@@ -1,0 +1,97 @@
+"""A one-machine Ray cluster on the loopback address, to run ``hydra/launcher=ray`` sweeps on.
+
+``ray start --head --block`` in a process group of its own, bound to 127.0.0.1 (Ray otherwise
+binds the machine's network address), with a fresh authentication token and usage statistics
+off. Stopping it ends that process group only: ``ray stop`` would end every Ray process of the
+user on the machine, other people's clusters included.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+# Ray's switch for a single-node, loopback-only cluster (named for the platforms where it is
+# the default), and no usage report sent anywhere
+LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _listening(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(0.5)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+@contextmanager
+def local_ray_cluster(cwd: str | Path = ".", num_cpus: int = 2,
+                      timeout_s: float = 90.0) -> Iterator[dict[str, str]]:
+    """Start the head node, yield the environment a driver needs to join it (``RAY_ADDRESS``,
+    the token, :data:`LOOPBACK_ENV`), then stop it.
+
+    Ray's workers run in the head's working directory, not the driver's: start it in ``cwd``,
+    the directory the sweep's relative paths (run directories, caches) are meant from.
+
+    Its logs and sockets live in a fresh directory under the system's temporary directory
+    (Unix socket paths must stay under 108 bytes), removed afterwards. Raises
+    ``RuntimeError`` with the head's log tail if it is not up within ``timeout_s``.
+    """
+    with tempfile.TemporaryDirectory(prefix="mvlab-ray-") as temp_dir:
+        yield from _cluster(Path(cwd), Path(temp_dir), num_cpus, timeout_s)
+
+
+def _cluster(cwd: Path, temp_dir: Path, num_cpus: int,
+             timeout_s: float) -> Iterator[dict[str, str]]:
+    port = free_port()
+    env = {**LOOPBACK_ENV, "RAY_AUTH_TOKEN": secrets.token_hex(32),
+           "RAY_ADDRESS": f"127.0.0.1:{port}"}
+    ray_cli = Path(sys.executable).with_name("ray")
+    log_path = temp_dir / "head.log"
+    command = [str(ray_cli), "start", "--head", "--block", f"--port={port}",
+               f"--num-cpus={num_cpus}", "--num-gpus=0", "--include-dashboard=false",
+               "--disable-usage-stats", f"--temp-dir={temp_dir}"]
+    full_env = {**os.environ, **env}
+    full_env.pop("RAY_ADDRESS")  # the head must start a cluster, not join one
+    with open(log_path, "wb") as log:
+        head = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=full_env,
+                                cwd=cwd, start_new_session=True)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while not _listening(port):
+            if head.poll() is not None or time.monotonic() > deadline:
+                tail = log_path.read_text(errors="replace")[-2000:]
+                raise RuntimeError(f"ray head on 127.0.0.1:{port} did not start: {tail}")
+            time.sleep(0.2)
+        yield env
+    finally:
+        _stop(head)
+
+
+def _stop(head: subprocess.Popen, grace_s: float = 40.0) -> None:
+    """SIGTERM the head (it drains, then shuts its raylet and GCS down: about 2 s when idle),
+    then SIGKILL whatever is left of its process group."""
+    head.terminate()
+    try:
+        head.wait(timeout=grace_s)
+    except subprocess.TimeoutExpired:
+        pass
+    try:
+        os.killpg(head.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    head.wait()
