@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from mvlab.data.cache_lock import entry_lock
 from mvlab.data.sources import RecordedViews
 
 LOG_STEP_NS = 1_000_000  # logical time between views in the dataset recording
@@ -61,10 +62,13 @@ def dataset_path(settings: SyntheticDatasetSettings, cache_dir: Path) -> Path:
 
 def synthetic_dataset(settings: SyntheticDatasetSettings, cache_dir: Path,
                       progress: bool = True) -> RecordedViews:
-    """The dataset's views, rendering and recording them first if not cached."""
+    """The dataset's views, rendering and recording them first if not cached (a job that
+    finds another rendering the same dataset waits for it, then reads its file)."""
     path = dataset_path(settings, cache_dir)
     if not path.exists():
-        render_dataset(settings, cache_dir, path, progress)
+        with entry_lock(path):
+            if not path.exists():
+                render_dataset(settings, cache_dir, path, progress)
     return RecordedViews(path, key=settings.digest())
 
 

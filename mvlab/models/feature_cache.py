@@ -10,9 +10,9 @@ which settings), holding
 Digests are SHA-256 truncated to 128 bits (hardware-accelerated: about twice blake2b's speed
 here). Nothing is pickled (``allow_pickle=False``). Every write goes to a unique temporary file
 in the same directory followed by ``os.replace``, so concurrent sweep jobs never see a partial
-file; a pack rewrite merges what is on disk first, so concurrent writers lose at most each
-other's newest rows (recomputed on the next miss). An unreadable or malformed entry emits a
-:class:`CorruptCacheWarning` and is recomputed.
+file; a pack's missing rows are computed and merged holding the pack's lock
+(:mod:`mvlab.data.cache_lock`), so a concurrent job needing the same rows waits and reads them.
+An unreadable or malformed entry emits a :class:`CorruptCacheWarning` and is recomputed.
 """
 
 from __future__ import annotations
@@ -29,6 +29,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from mvlab.data.cache_lock import entry_lock
 
 _PACK_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
 
@@ -134,14 +136,28 @@ class FeatureCache:
             raise ValueError(f"feature cache pack name {pack!r} must match {_PACK_NAME.pattern}")
         item_keys = [str(k) for k in item_keys]
         path = self.directory(key_parts) / f"pack-{pack}.npz"
+        keys, features, rows, missing = self._lookup(path, item_keys)
+        if missing.size:  # under the pack's lock, after another job may have filled it
+            with entry_lock(path):
+                keys, features, rows, missing = self._lookup(path, item_keys)
+                if missing.size:
+                    return self._compute_rows(path, item_keys, fn, features, rows, missing)
+        self.hits += len(item_keys)
+        # the whole pack in its own order is returned without a copy
+        in_order = rows.size == len(keys) and np.array_equal(rows, np.arange(rows.size))
+        return features if in_order else features[rows]
+
+    def _lookup(self, path: Path, item_keys: list[str]) -> tuple[np.ndarray, ...]:
+        """The pack on disk (keys, features), each item's row in it (-1: none), the missing."""
         keys, features = self._read_pack(path)
         index = {k: i for i, k in enumerate(keys.tolist())}
         rows = np.array([index.get(k, -1) for k in item_keys], dtype=np.int64)
-        missing = np.flatnonzero(rows < 0)
+        return keys, features, rows, np.flatnonzero(rows < 0)
+
+    def _compute_rows(self, path: Path, item_keys: list[str], fn: Callable, features: np.ndarray,
+                      rows: np.ndarray, missing: np.ndarray) -> np.ndarray:
+        """``fn`` on the missing rows, merged into the pack; the (N, d) features of every item."""
         self.hits += len(item_keys) - missing.size
-        if missing.size == 0:  # the whole pack in its own order is returned without a copy
-            in_order = rows.size == len(keys) and np.array_equal(rows, np.arange(rows.size))
-            return features if in_order else features[rows]
         computed = _checked(np.asarray(fn(missing.tolist())), f"features computed for {path}")
         if computed.ndim != 2 or computed.shape[0] != missing.size:
             raise ValueError(
