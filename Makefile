@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.mvlab-installed
 
-.PHONY: run test bench lint clean-venv grasp-model recognition-table grasp-table
+.PHONY: run test bench lint clean-venv grasp-model recognition-table grasp-table paper
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "mvlab needs Python >= 3.11, found " + sys.version'
@@ -91,6 +91,49 @@ recognition-table: $(STAMP)
 		modality.sharpen=6 task.alpha=1e-12 hydra.run.dir=$(TABLE)/offline-stack3
 	$(BIN)/python -m analysis.open_ended_table $(TABLE) -o $(TABLE)/open_ended.md
 	$(BIN)/python -m analysis.offline_table $(TABLE) -o $(TABLE)/offline.md
+
+# The paper's whole grid in one command, every job through the configured launcher:
+# LAUNCHER=joblib (this machine, 2 jobs at a time), ray (a running cluster: `ray start --head`,
+# address via LAUNCH_ARGS) or submitit_slurm (LAUNCH_ARGS=hydra.launcher.partition=NAME ...).
+# The runs of recognition-table and grasp-table as sweeps under recordings/paper, then every
+# README table from those recordings. resume=true: re-running after an interruption runs only
+# the unfinished jobs. Paths are absolute because cluster workers do not share this directory.
+LAUNCHER ?= joblib
+LAUNCH_ARGS_joblib := hydra.launcher.n_jobs=2
+LAUNCH_ARGS_ray := hydra.launcher.ray.init.address=auto
+LAUNCH_ARGS ?= $(LAUNCH_ARGS_$(LAUNCHER))
+PAPER := $(CURDIR)/recordings/paper
+SWEEP = $(BIN)/mvlab -m hydra/launcher=$(LAUNCHER) $(LAUNCH_ARGS) resume=true \
+	cache_dir=$(CURDIR)/recordings/cache grasp_checkpoint=$(CURDIR)/mvlab/models/weights/grasp_net.pt
+TUNED := views=sphere modality=rgb modality.sharpen=6 task.alpha=1e-12
+paper: $(STAMP)
+	$(SWEEP) task=open_ended $(SETUPS) hydra.sweep.dir=$(PAPER)/recognition/learned
+	$(SWEEP) task=open_ended views=sphere modality=rgb \
+		modality.rgb_encoder=efficientnet_lite2,$(STACK),$(STACK3) \
+		hydra.sweep.dir=$(PAPER)/recognition/sphere-encoders
+	$(SWEEP) task=open_ended $(TUNED) modality.rgb_encoder=$(STACK),$(STACK3) \
+		hydra.sweep.dir=$(PAPER)/recognition/sphere-tuned
+	$(SWEEP) task=open_ended $(TUNED) modality.rgb_encoder=$(STACK3) seed=10 \
+		hydra.sweep.dir=$(PAPER)/recognition/sphere-tuned-seed10
+	$(SWEEP) task=open_ended views=sphere views.azimuths=6 views.elevations=4 modality=rgb \
+		modality.rgb_resolution=96 hydra.sweep.dir=$(PAPER)/recognition/sphere-6x4
+	$(SWEEP) task=open_ended views=orthographic modality=rgb views.hole_radius=0 \
+		hydra.sweep.dir=$(PAPER)/recognition/no-hole-fill
+	$(SWEEP) task=open_ended views=sphere modality=rgb task.prior=uniform \
+		hydra.sweep.dir=$(PAPER)/recognition/uniform-prior
+	$(SWEEP) task=open_ended task.representation=good \
+		task.agent=category_model,nearest_neighbour hydra.sweep.dir=$(PAPER)/recognition/good
+	$(SWEEP) task=open_ended task.agent=nearest_neighbour views=orthographic \
+		modality=rgb,rgbd pooling=append hydra.sweep.dir=$(PAPER)/recognition/nearest_neighbour
+	$(SWEEP) task=offline_cv $(SETUPS) hydra.sweep.dir=$(PAPER)/recognition/offline
+	$(SWEEP) task=offline_cv $(TUNED) modality.rgb_encoder=$(STACK3) \
+		hydra.sweep.dir=$(PAPER)/recognition/offline-stack3
+	$(SWEEP) task=grasp_eval task.method=ours,ours_topdown,ours_random,antipodal,scene_topdown \
+		task.scenario=isolated,pile,packed,clutter views=orthographic task.progress=false \
+		task.object_root=$(abspath $(CURDIR)/../shared/ycb) hydra.sweep.dir=$(PAPER)/grasp
+	$(BIN)/python -m analysis.open_ended_table $(PAPER)/recognition -o $(PAPER)/open_ended.md
+	$(BIN)/python -m analysis.offline_table $(PAPER)/recognition -o $(PAPER)/offline.md
+	$(BIN)/python -m analysis.grasp_table $(PAPER)/grasp -o $(PAPER)/grasp.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
