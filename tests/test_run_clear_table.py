@@ -1,0 +1,56 @@
+"""task=clear_table through the Hydra app on a tiny dataset: live, replayed, reproducible."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from mvlab.episodes.clear_table import rows_from_recording
+from mvlab.record import Recording
+
+TINY = ["task=clear_table", "task.objects=2", "task.categories=2", "seed=1",
+        "dataset.categories=[apple,coffee_mug,cereal_box]", "dataset.instances_per_category=2",
+        "dataset.views_per_instance=9", "dataset.image_size=64", "views=orthographic",
+        "modality=rgb", "modality.rgb_encoder=histogram"]
+
+
+def mvlab(run_dir: Path, cache: Path, *overrides: str) -> tuple[dict, str]:
+    result = subprocess.run(
+        [sys.executable, "-m", "mvlab.run.app", *TINY, *overrides, f"cache_dir={cache}",
+         f"hydra.run.dir={run_dir}"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return json.loads((run_dir / "summary.json").read_text()), result.stdout
+
+
+def decisions(path: Path) -> list[dict]:
+    """Every recorded decision and interaction, without the wall-time fields."""
+    with Recording(path) as rec:
+        events = [m.value for m in rec.messages(["/grasp/attempt", "/interaction"])]
+        infos = [o.info for o in rec.objects()]
+    return [{k: v for k, v in e.items() if k != "decision_ms"} for e in events] + infos
+
+
+def test_clear_table_session_replays_and_reproduces(tmp_path):
+    cache = tmp_path / "cache"
+    live, stdout = mvlab(tmp_path / "live", cache)
+    session = tmp_path / "live" / "session.mcap"
+    [row] = live["rounds"]
+    assert row["placed"] == 2 and row["attempts"] >= 1 and live["mean"]["placed"] == 2
+    assert "taught" in stdout and f"mvlab-rec rerun {session}" in stdout
+    with Recording(session) as rec:
+        topics = set(rec.topics())
+        teach = [m.value for m in rec.messages("/interaction") if m.value["action"] == "teach"]
+        scene = next(m.value for m in rec.messages("/scene"))
+    assert {"/camera/rgb", "/camera/depth", "/objects/cloud", "/objects/info", "/interaction",
+            "/grasp/attempt", "/scene", "/episode"} <= topics
+    assert len(teach) == 3 * 2
+    # the table holds held-out instances (index >= instances_per_category), taught with others
+    table = {o["instance_id"] for o in scene["objects"]}
+    assert all(int(i.rsplit("_", 1)[1]) >= 2 for i in table)
+    assert not {v["view_id"].rsplit("_", 2)[0] for v in teach} & table
+    again = rows_from_recording(session)
+    assert again == [{k: row[k] for k in again[0]}]
+    replay, _ = mvlab(tmp_path / "replay", cache, "source=replay", f"source.path={session}")
+    assert decisions(tmp_path / "replay" / "session.mcap") == decisions(session)
+    strip = [{k: v for k, v in r.items() if k != "wall_s"} for r in live["rounds"]]
+    assert [{k: v for k, v in r.items() if k != "wall_s"} for r in replay["rounds"]] == strip
