@@ -1,7 +1,7 @@
 # mvlab run configuration. Every key is typed by mvlab/run/config.py.
 defaults:
   - mvlab_schema
-  - task: open_ended
+  - task: clear_table
   - views: orthographic
   - modality: depth
   - dataset: synthetic

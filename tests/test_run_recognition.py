@@ -257,7 +257,7 @@ def test_stacked_rgb_encoder_caches_each_part_and_concatenates_views(tmp_path, c
 
 def test_unknown_rgb_encoder_in_a_stack_names_the_setting(tmp_path, cache):
     result = subprocess.run(
-        [sys.executable, "-m", "mvlab.run.app", *DATASET, "modality=rgb",
+        [sys.executable, "-m", "mvlab.run.app", *DATASET, "task=open_ended", "modality=rgb",
          "modality.rgb_encoder=histogram+resnet", f"cache_dir={cache}",
          f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=300)
     assert result.returncode != 0

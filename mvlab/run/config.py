@@ -304,7 +304,9 @@ class ClearTableTask:
     objects apart, the paper's Fig. 11); baskets: category -> left | right (empty: alternate in
     name order); teach_views: views of other instances the user teaches each category with;
     ask_below: the robot asks when its confidence (posterior margin of the top two categories,
-    [0, 1]) is below it; method: the grasp method (``mvlab.episodes.picking``).
+    [0, 1]) is below it; method: the grasp method (``mvlab.episodes.picking``); grasp_views:
+    its viewpoint setup (the grasp network is trained on orthographic grasp views; recognition
+    uses ``views``).
     """
 
     name: str = "clear_table"
@@ -316,6 +318,7 @@ class ClearTableTask:
     ask_below: float = 0.3
     rounds: int = 1
     method: str = "ours"
+    grasp_views: ViewSetupName = ViewSetupName.orthographic
     object_set: str = "synthetic"
     representation: RepresentationName = RepresentationName.learned
     alpha: float = 1e-6  # as for open_ended

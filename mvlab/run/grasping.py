@@ -38,10 +38,11 @@ def world_config(cfg: DictConfig, base: WorldConfig | None = None) -> WorldConfi
     return replace(base or WorldConfig(), physics=object_physics(cfg))
 
 
-def grasp_method(cfg: DictConfig, name: str, **options):
+def grasp_method(cfg: DictConfig, name: str, setup=None, **options):
     """The grasp method ``name`` (``mvlab.episodes.picking.make_method``) with the run's grasp
-    network (``grasp_checkpoint``, loaded unless the method needs none), viewpoint setup,
-    projection and grasp motion settings; ``options`` go to ``make_method``."""
+    network (``grasp_checkpoint``, loaded unless the method needs none), viewpoint setup
+    (``setup``, default the run's ``views``), projection and grasp motion settings; ``options``
+    go to ``make_method``."""
     from mvlab.episodes.picking import make_method
     from mvlab.run.recognition import projection_of, viewpoint_setup_of
 
@@ -53,5 +54,5 @@ def grasp_method(cfg: DictConfig, name: str, **options):
 
         torch.set_num_threads(int(cfg.torch_threads))
         net, _, _ = load_checkpoint(cfg.grasp_checkpoint)
-    return make_method(name, net=net, setup=viewpoint_setup_of(cfg),
+    return make_method(name, net=net, setup=setup or viewpoint_setup_of(cfg),
                        projection=projection_of(cfg), execution=grasp_settings(cfg), **options)

@@ -139,6 +139,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     from mvlab.learn import CategoryModel
     from mvlab.run.grasping import grasp_method, grasp_settings, gripper_geometry, world_config
     from mvlab.sim.world import World
+    from mvlab.views import viewpoint_setup
 
     t = cfg.task
     if t.rounds < 1 or t.teach_views < 1 or t.objects < 1:
@@ -148,7 +149,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     dataset = dataset_source(cfg, ctx) if synthetic else None
     categories = sorted({c for c, _, _ in dataset.labels()}) if synthetic else None
     pipeline = pipeline_of(cfg)
-    method = grasp_method(cfg, str(t.method))
+    method = grasp_method(cfg, str(t.method), setup=viewpoint_setup(t.grasp_views.value))
     geometry = gripper_geometry(cfg)
     replayed = None
     if cfg.source.kind.value == "replay":
