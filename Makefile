@@ -128,7 +128,7 @@ paper: $(STAMP)
 	$(SWEEP) task=offline_cv $(SETUPS) hydra.sweep.dir=$(PAPER)/recognition/offline
 	$(SWEEP) task=offline_cv $(TUNED) modality.rgb_encoder=$(STACK3) \
 		hydra.sweep.dir=$(PAPER)/recognition/offline-stack3
-	$(SWEEP) task=grasp_eval task.method=ours,ours_topdown,ours_random,antipodal,scene_topdown \
+	$(SWEEP) task=grasp_eval task.method=ours,ours_topdown,ours_random,antipodal \
 		task.scenario=isolated,pile,packed,clutter views=orthographic task.progress=false \
 		task.object_root=$(abspath $(CURDIR)/../shared/ycb) hydra.sweep.dir=$(PAPER)/grasp
 	$(BIN)/python -m analysis.open_ended_table $(PAPER)/recognition -o $(PAPER)/open_ended.md
