@@ -1,5 +1,5 @@
-"""Grasp labelling: view grasp -> world pose, view filter, scene draws, episodes in pybullet,
-and the recorded dataset read back as training samples."""
+"""Grasp labelling: view grasp -> world pose, view filter, scene draws, dense analytic labels
+verified by lift tests in pybullet, and the recorded dataset read back as training samples."""
 
 from pathlib import Path
 
@@ -8,17 +8,20 @@ import pybullet_data
 import pytest
 from scipy.spatial.transform import Rotation
 
-from mvlab.grasp.dataset import read_grasp_dataset, shard_paths
 from mvlab.episodes.grasp_labelling import (
     LabellingSettings,
     approach_allowed,
     draw_scene_kind,
     label_episode,
+    nearest_surface_m,
     view_grasp_pose,
 )
-from mvlab.grasp.representation import Grasp2D, grasp_to_world
+from mvlab.grasp.dataset import read_grasp_dataset, shard_paths
+from mvlab.grasp.representation import Grasp2D, grasp_depth, grasp_to_world
 from mvlab.record import Recorder
 from mvlab.record.schemas import GRASP_VIEW_TOPIC
+from mvlab.run.objects import resolve_object_set
+from mvlab.sim.antipodal import AnalyticSettings
 from mvlab.sim.urdf_set import urdf_object_set
 from mvlab.views import ProjectionSettings
 from mvlab.views.viewpoints import OrthographicSetup
@@ -65,14 +68,24 @@ def test_scene_kinds_drawn_by_weight_with_object_counts(rng):
         LabellingSettings(scene_weights=(("clutter", 1.0),))
     with pytest.raises(ValueError, match="scene_weights"):
         LabellingSettings(scene_weights=(("isolated", 0.0),))
-    with pytest.raises(ValueError, match="view_side_m"):
-        LabellingSettings(projection=ProjectionSettings(grasp_side_m=0.3))
+    with pytest.raises(ValueError, match="width_margin_m"):
+        LabellingSettings(analytic=AnalyticSettings(width_margin_m=0.01))
 
 
-def small_settings() -> LabellingSettings:
-    return LabellingSettings.for_views(
-        OrthographicSetup(), ProjectionSettings(), annealing_iterations=30,
-        scene_weights=(("isolated", 1.0),), candidates_per_view=8, executed_per_view=2)
+def test_nearest_surface_is_grasp_depth_at_every_pixel(rng):
+    depth = np.where(rng.random((16, 16)) < 0.3, rng.uniform(0.4, 0.6, (16, 16)), np.nan)
+    nearest = nearest_surface_m(depth, 2.5)
+    expected = np.array([[grasp_depth(depth, u, v, 1.0, 2.5) for u in range(16)]
+                         for v in range(16)])
+    np.testing.assert_array_equal(np.isnan(nearest), np.isnan(expected))
+    np.testing.assert_allclose(nearest[np.isfinite(expected)], expected[np.isfinite(expected)])
+
+
+def small_settings(**values) -> LabellingSettings:
+    values = {"pixel_step": 3, "angles": 4, "executed_valid": 3, "executed_invalid": 1,
+              **values}
+    return LabellingSettings(setup=OrthographicSetup(), projection=ProjectionSettings(),
+                             scene_weights=(("isolated", 1.0),), **values)
 
 
 def test_episode_is_deterministic_and_grasps_lie_on_the_object():
@@ -82,46 +95,73 @@ def test_episode_is_deterministic_and_grasps_lie_on_the_object():
     first = label_episode(objects, settings, seed=5, episode=2)
     again = label_episode(objects, settings, seed=5, episode=2)
     assert first.scene == again.scene and len(first.scene.objects) == 1
-    assert first.attempts, "an isolated random_urdfs object should get some grasp attempt"
-    for a, b in zip(first.attempts, again.attempts, strict=True):
+    assert first.executed, "an isolated random_urdfs object should get some lift test"
+    for a, b in zip(first.grasps, again.grasps, strict=True):
         np.testing.assert_array_equal(a.position, b.position)
-        assert a.result == b.result
+        assert a.result == b.result and a.score == b.score
     placed = np.array(first.scene.objects[0].position)
     keys = {v.key for v in first.views}
-    for attempt in first.attempts:
-        assert attempt.view.key in keys and attempt.view.cam_to_world[2, 2] <= 0.2
-        assert np.linalg.norm(attempt.position[:2] - placed[:2]) < 0.15
-        assert attempt.position[2] > settings.world.table_height
-    assert len({a.rank for a in first.attempts if a.view is first.views[0]}) <= 2
+    for grasp in first.grasps:
+        assert grasp.view.key in keys and grasp.view.cam_to_world[2, 2] <= 0.2
+        assert np.linalg.norm(grasp.position[:2] - placed[:2]) < 0.15
+        assert grasp.position[2] > settings.world.table_height
+        assert grasp.width_m <= settings.gripper.stroke_m
+    per_view = [sum(g.view is v and g.result is not None for g in first.grasps)
+                for v in first.views]
+    assert max(per_view) <= settings.executed_valid + settings.executed_invalid
 
 
-def write_shard(path: Path, views: dict[str, int], attempts: list[tuple[str, int, str]]) -> None:
-    """A hand-made shard: views (key -> log_time) and attempts (key, log_time, outcome)."""
+def test_labelling_on_a_library_mesh_yields_verified_positives(tmp_path):
+    bottle = resolve_object_set("synthetic", cache_dir=tmp_path, seed=0,
+                                categories=["water_bottle"], instances_per_category=1)
+    settings = small_settings(executed_valid=4, executed_invalid=0)
+    labels = label_episode(bottle, settings, seed=0, episode=0)
+    verified = [g for g in labels.executed if g.score > 0]
+    assert verified, "a standing bottle should have analytically valid grasps"
+    assert sum(g.result.success for g in verified) >= 0.75 * len(verified)
+    unexecuted = [g for g in labels.grasps if g.result is None]
+    assert all(g.score >= settings.record_min_score for g in unexecuted)
+    assert len(labels.grasps) > len(labels.executed)  # dense: more labels than lift tests
+
+
+def write_shard(path: Path, views: dict[str, int],
+                attempts: list[tuple[str, int, str, float]]) -> None:
+    """A hand-made shard: views (key -> log_time), attempts (key, log_time, outcome, score)."""
     with Recorder(path, task="grasp_data", seed=0, config_yaml="{}") as rec:
         for key, t in views.items():
             rec.log_depth(np.full((8, 8), 0.5, np.float32), t, topic=GRASP_VIEW_TOPIC,
                           frame_id=key)
-        for i, (key, t, outcome) in enumerate(attempts):
+        for i, (key, t, outcome, score) in enumerate(attempts):
             rec.log_event("GraspAttempt", {
                 "episode": 0, "attempt": i, "object_id": "0:a", "category": None,
-                "method": "annealing", "view": {"setup": "orthographic", "index": 0, "key": key},
+                "method": "analytic", "view": {"setup": "orthographic", "index": 0, "key": key},
                 "pose": {"position": [0, 0, 1], "orientation": [0, 0, 0, 1]}, "width_m": 0.03,
-                "quality": 0.8, "outcome": outcome, "reason": None, "u": 3.0, "v": 4.0,
-                "angle_rad": 0.5, "width_px": 4.0, "jaw_px": 3.0, "pixel_size_m": 0.007}, t)
+                "quality": score, "outcome": outcome, "reason": None, "u": 3.0, "v": 4.0,
+                "angle_rad": 0.5, "width_px": 4.0, "jaw_px": 3.0, "pixel_size_m": 0.007,
+                "stroke_m": 0.14}, t)
 
 
 def test_dataset_joins_views_and_keeps_positives(tmp_path):
     write_shard(tmp_path / "shard-00000.mcap", {"v0": 10, "v1": 20},
-                [("v0", 10, "success"), ("v0", 10, "failure"), ("v1", 20, "failure")])
-    data = read_grasp_dataset(shard_paths(tmp_path))
-    assert data.keys == ("v0",) and data.attempts == 3 and data.positives == 1
+                [("v0", 10, "success", 0.8), ("v0", 10, "failure", 0.1),
+                 ("v1", 20, "failure", 0.2), ("v1", 20, "not_executed", 0.7)])
+    data = read_grasp_dataset(shard_paths(tmp_path), min_score=0.5)
+    # executed at score >= 0.5: one, a success: precision 1, so the unexecuted 0.7 counts
+    assert data.precision == 1.0 and data.unexecuted_used
+    assert data.keys == ("v0", "v1") and data.executed == 3 and data.positives == 2
+    assert data.negatives == 2 and data.executed_successes == 1
     assert data.samples[0].grasps == (Grasp2D(3.0, 4.0, 0.5, 4.0, 0.8),)
-    assert (data.jaw_px, data.pixel_size_m) == (3.0, 0.007)
-    assert len(read_grasp_dataset(shard_paths(tmp_path), min_positives=0).samples) == 2
+    assert (data.jaw_px, data.pixel_size_m, data.stroke_m) == (3.0, 0.007, 0.14)
+    # at 0.1 the precision is 1/3 < 0.9: only verified successes are positives
+    strict = read_grasp_dataset(shard_paths(tmp_path), min_score=0.1)
+    assert strict.precision == pytest.approx(1 / 3) and not strict.unexecuted_used
+    assert strict.keys == ("v0",) and strict.positives == 1
+    assert len(read_grasp_dataset(shard_paths(tmp_path), min_positives=0,
+                                  min_score=0.1).samples) == 2
 
 
 def test_dataset_refuses_attempts_without_their_view(tmp_path):
-    write_shard(tmp_path / "shard-00000.mcap", {"v0": 10}, [("v0", 11, "success")])
+    write_shard(tmp_path / "shard-00000.mcap", {"v0": 10}, [("v0", 11, "success", 0.9)])
     with pytest.raises(ValueError, match="not logged at its log_time"):
         read_grasp_dataset(shard_paths(tmp_path))
     (tmp_path / "empty").mkdir()

@@ -17,11 +17,11 @@ from mvlab.run.config import register_configs
 
 TINY = ["task=grasp_data", "task.object_sets=[random_urdfs]", "task.scene_weights.packed=0",
         "task.scene_weights.pile=0", "task.shards=2", "task.episodes_per_shard=2",
-        "task.candidates_per_view=8", "task.executed_per_view=2",
-        "task.annealing_iterations=30", "task.progress=false", "seed=3"]
+        "task.pixel_step=3", "task.angles=4", "task.executed_valid=2",
+        "task.executed_invalid=1", "task.progress=false", "seed=3"]
 ATTEMPT_FIELDS = {"episode", "attempt", "object_id", "category", "method", "view", "pose",
                   "width_m", "quality", "outcome", "reason", "u", "v", "angle_rad", "width_px",
-                  "jaw_px"}
+                  "jaw_px", "pixel_size_m", "stroke_m"}
 
 
 def compose_config(*overrides: str):
@@ -64,10 +64,11 @@ def test_grasp_data_records_attempts_joined_with_their_views(grasp_data):
             assert len(list(rec.messages("/scene"))) == 2
             views.update({(m.frame_id, m.log_time): m.value for m in rec.messages("/grasp/view")})
             attempts += [(m.log_time, m.value) for m in rec.messages("/grasp/attempt")]
-    assert len(attempts) == summary["attempts"]
+    executed = [e for _, e in attempts if e["outcome"] != "not_executed"]
+    assert len(executed) == summary["attempts"] and len(attempts) == summary["labels"]
     for log_time, event in attempts:
-        assert ATTEMPT_FIELDS <= set(event) and event["method"] == "annealing"
-        assert event["outcome"] in ("success", "failure")
+        assert ATTEMPT_FIELDS <= set(event) and event["method"] == "analytic"
+        assert event["outcome"] in ("success", "failure", "not_executed")
         view = views[(event["view"]["key"], log_time)]
         assert view.shape == (64, 64) and view.max() <= 1.0
         assert view[int(round(event["v"])), int(round(event["u"]))] > 0  # grasp on the object
@@ -98,6 +99,7 @@ def test_train_grasp_writes_a_loadable_checkpoint_and_summary(grasp_data, tmp_pa
     output = tmp_path / "weights" / "grasp_net.pt"
     result = in_process(tmp_path / "run", "task=train_grasp", f"task.data={summary['data_dir']}",
                         "task.epochs=1", "task.min_positives=0", "task.progress=false",
+                        "task.min_score=0.0",
                         f"task.output={output}", f"cache_dir={root / 'cache'}")
     written = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert written["status"] == "ok" and 0.0 <= written["val_success_rate"] <= 1.0
@@ -106,15 +108,15 @@ def test_train_grasp_writes_a_loadable_checkpoint_and_summary(grasp_data, tmp_pa
     model, config, metrics = load_checkpoint(output)
     assert metrics["val_success_rate"] == result["val_success_rate"]
     assert config["grasp_resolution"] == 64 and config["jaw_px"] > 0
-    assert model.config.max_width_px == pytest.approx(0.085 / (0.45 / 64))
+    assert model.config.max_width_px == pytest.approx(0.14 / (0.45 / 64))
     assert output.stat().st_size < 10 * 2**20
     assert load_checkpoint(tmp_path / "run" / "grasp_net.pt")[2] == metrics
 
 
 def test_train_grasp_defaults_to_the_default_grasp_data_settings(tmp_path):
-    from mvlab.grasp.dataset import data_dir
+    from mvlab.grasp.dataset import data_dir, settings_digest
     from mvlab.run.context import RunContext
-    from mvlab.run.tasks.grasp_data import dataset_settings, settings_digest
+    from mvlab.run.tasks.grasp_data import dataset_settings
     from mvlab.run.tasks.train_grasp import data_source
 
     ctx = RunContext(tmp_path, None, tmp_path / "cache", 0)

@@ -1,17 +1,25 @@
-"""Grasp labels verified in simulation (paper Sec. V-A): scene -> views -> candidates -> attempts.
+"""Dense grasp labels on the full simulated geometry, a sample verified in simulation (Sec. V-A).
 
 One episode: a scene (isolated, packed or pile, drawn by weight) is generated on the table, the
 fixed camera renders it, each object is segmented by the simulator's mask, and each of its grasp
-views (``mvlab.views``) whose approach does not point upwards gets annealed grasp candidates
-(``mvlab.grasp.synthesis``); the best few per view are executed as pick-and-place into a basket.
-pybullet's saveState / restoreState wrap every attempt, so attempts are independent and leave the
-scene as it was. Every random choice comes from a generator seeded by (seed, episode), and each
-episode runs in a fresh simulator, so an episode's labels depend on nothing but those two and
-the settings.
+views (``mvlab.views``, projected from that partial single-camera cloud as at test time) whose
+approach does not point upwards gets dense candidates: every ``pixel_step``-th object pixel (a
+checkerboard for 2) x ``angles`` closing angles over [-pi/2, pi/2). A candidate becomes a 6-DoF
+pose as the network's grasps do at test time (``mvlab.grasp.representation.grasp_to_world``):
+the nearest visible surface within Delta of the pixel, the pads' centre ``grasp_depth_m``
+beyond it along the approach, gripper +X = camera +X turned by the angle about camera +Z; a
+descending grasp whose open gripper would reach into the table backs off along its approach.
 
-A view grasp becomes a 6-DoF world pose through the view's camera pose: gripper +Z (approach) is
-camera +Z, gripper +X (closing) is camera +X turned by the grasp angle about camera +Z, and the
-position is the synthesised grasp point (nearest surface within Delta = 2.5 cm).
+Each candidate is scored analytically on the object's full collision geometry in the simulator
+(``mvlab.sim.antipodal``: contacts on both jaws within the pad, width within the stroke,
+antipodal friction cones on the mesh normals, free finger and palm sweeps against everything).
+A random sample of the valid ones (``executed_valid``) and of the invalid ones that touch the
+object (``executed_invalid``) is verified by a lift test (``mvlab.sim.grasp_execution.lift_test``:
+close, lift, shake); the other valid candidates whose opened gripper at the pose touches nothing
+but the target are recorded unexecuted with their score, for the reader to keep while the
+measured precision of the score allows. pybullet's saveState / restoreState wrap every attempt.
+Every random choice comes from a generator seeded by (seed, episode), and each episode runs in a
+fresh simulator, so an episode's labels depend on nothing but those two and the settings.
 """
 
 from __future__ import annotations
@@ -21,26 +29,28 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as p
+from scipy.ndimage import minimum_filter
 from scipy.spatial.transform import Rotation
 
-from mvlab.grasp.annealing import AnnealingSettings
-from mvlab.grasp.fitness import FitnessSettings
-from mvlab.grasp.synthesis import SynthesizedGrasp, synthesize_grasps
-from mvlab.sim.feasibility import approach_allowed, gripper_blocked
-from mvlab.sim.grasp_execution import BasketRegion, GraspResult, GraspSettings, execute_grasp
-from mvlab.sim.gripper import Gripper, GripperGeometry
+from mvlab.grasp.representation import FINGER_RADIUS_M
+from mvlab.sim.antipodal import AnalyticSettings, analyse_grasps
+from mvlab.sim.grasp_execution import GraspResult, GraspSettings, LiftSettings, lift_test
+from mvlab.sim.gripper import Gripper, GripperGeometry, clear_of_floor
 from mvlab.sim.objects import ObjectSpec
 from mvlab.sim.perception import ObjectCloud, segment_by_mask
 from mvlab.sim.scenes import SceneConfig, SceneSpec, generate_scene, sample_objects
 from mvlab.sim.world import World, WorldConfig
-from mvlab.views import CloudError, ObjectViews, ProjectionSettings, ViewpointSetup, object_views
+from mvlab.views import CloudError, ProjectionSettings, ViewpointSetup, object_views
+from mvlab.views.projection import ViewBatch
 from mvlab.views.viewpoints import OrthographicSetup
 
-LABELLING_VERSION = 1
+LABELLING_VERSION = 2
 """Bumped whenever the labelling procedure changes what an episode records."""
 
-METHOD = "annealing"
+METHOD = "analytic"
 LABEL_SCENE_KINDS = ("isolated", "packed", "pile")
+NOT_EXECUTED = "not_executed"
+"""Outcome of a recorded candidate that was scored but not executed."""
 
 
 @dataclass(frozen=True)
@@ -50,14 +60,14 @@ class LabellingSettings:
     scene_weights: (kind, weight) pairs, the chance of each scene kind; isolated_objects /
     crowded_objects: objects in an isolated scene and the inclusive (min, max) range for packed
     and pile scenes; scene_redraws: fresh object draws tried when a layout does not fit;
-    candidates_per_view: annealed candidates per grasp view; executed_per_view: best valid ones
-    executed in simulation; max_approach_up: views whose approach direction (camera +Z) has a
-    world z component above this are skipped (a gripper would have to come from under the
-    table; 0.2 allows approaches up to about 11.5 degrees above horizontal, which a standing
-    object's side views can need when its local frame is slightly tilted); skip_blocked: leave
-    out, before executing, labels whose opened gripper placed at the grasp pose already touches
-    the table, a basket or another object (the synthesis sees only the object's own cloud; such
-    grasps would fail with a collision on approach, and the paper discards them as negatives).
+    pixel_step: candidates at object pixels with (u + v) % pixel_step == 0 (1: every pixel, 2: a
+    checkerboard); angles: closing angles per pixel; executed_valid / executed_invalid: valid
+    and invalid-but-touching candidates lift-tested per view; record_min_score: unexecuted
+    valid candidates below this analytic score are not recorded; max_approach_up: views whose
+    approach direction (camera +Z) has a world z component above this are skipped (0.2 allows
+    approaches up to about 11.5 degrees above horizontal); surface_radius_m: Delta, the radius
+    around a grasp pixel searched for the nearest visible surface. The grasp depth is
+    ``execution.grasp_depth_m``.
     """
 
     scene_weights: tuple[tuple[str, float], ...] = (
@@ -65,15 +75,19 @@ class LabellingSettings:
     isolated_objects: int = 1
     crowded_objects: tuple[int, int] = (4, 6)
     scene_redraws: int = 5
-    candidates_per_view: int = 32
-    executed_per_view: int = 3
+    pixel_step: int = 1
+    angles: int = 8
+    executed_valid: int = 8
+    executed_invalid: int = 2
+    record_min_score: float = 0.3
     max_approach_up: float = 0.2
-    skip_blocked: bool = True
+    surface_radius_m: float = FINGER_RADIUS_M
     setup: ViewpointSetup = field(default_factory=OrthographicSetup)
     projection: ProjectionSettings = field(default_factory=ProjectionSettings)
-    annealing: AnnealingSettings = field(default_factory=AnnealingSettings)
     gripper: GripperGeometry = field(default_factory=GripperGeometry)
     execution: GraspSettings = field(default_factory=GraspSettings)
+    analytic: AnalyticSettings = field(default_factory=AnalyticSettings)
+    lift: LiftSettings = field(default_factory=LiftSettings)
     scene: SceneConfig = field(default_factory=SceneConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
 
@@ -92,22 +106,17 @@ class LabellingSettings:
             raise ValueError("isolated_objects must be >= 1 and crowded_objects a range "
                              f"1 <= min <= max, got {self.isolated_objects} and "
                              f"{self.crowded_objects}")
-        for name in ("scene_redraws", "candidates_per_view", "executed_per_view"):
+        for name in ("scene_redraws", "pixel_step", "angles"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if not np.isclose(self.annealing.fitness.view_side_m, self.projection.grasp_side_m):
-            raise ValueError(f"annealing.fitness.view_side_m ({self.annealing.fitness.view_side_m}"
-                             f" m) must equal the grasp view side projection.grasp_side_m "
-                             f"({self.projection.grasp_side_m} m)")
-
-    @classmethod
-    def for_views(cls, setup: ViewpointSetup, projection: ProjectionSettings,
-                  fitness: FitnessSettings | None = None, annealing_iterations: int = 150,
-                  **values: object) -> LabellingSettings:
-        """Settings whose fitness centre term is measured on the projection's grasp side."""
-        fitness = fitness or FitnessSettings(view_side_m=projection.grasp_side_m)
-        annealing = AnnealingSettings(iterations=annealing_iterations, fitness=fitness)
-        return cls(setup=setup, projection=projection, annealing=annealing, **values)
+        for name in ("executed_valid", "executed_invalid"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not self.surface_radius_m > 0:
+            raise ValueError(f"surface_radius_m must be > 0 metres, got {self.surface_radius_m}")
+        if self.analytic.width_margin_m != self.execution.width_margin_m:
+            raise ValueError(f"analytic.width_margin_m ({self.analytic.width_margin_m}) must equal "
+                             f"execution.width_margin_m ({self.execution.width_margin_m})")
 
     @property
     def pixel_size_m(self) -> float:
@@ -134,29 +143,41 @@ class GraspView:
 
 
 @dataclass(frozen=True)
-class LabelledAttempt:
-    """A synthesised grasp executed in simulation: its view, label, world pose and outcome.
-
-    position: (3,) metres; orientation: (4,) quaternion [x, y, z, w] of the gripper frame;
-    rank: the label's place among its view's valid candidates (0 = best fitness).
-    """
+class LabelledGrasp:
+    """A scored candidate of a view: image grasp (u, v pixels, angle radians, width pixels), the
+    clearing opening width_m (metres), the analytic score, world position (3,) metres and
+    orientation [x, y, z, w], and the lift test's result (None when not executed)."""
 
     view: GraspView
-    label: SynthesizedGrasp
-    rank: int
+    u: float
+    v: float
+    angle: float
+    width_px: float
+    width_m: float
+    score: float
     position: np.ndarray
     orientation: np.ndarray
-    result: GraspResult
+    result: GraspResult | None
 
 
 @dataclass(frozen=True)
 class EpisodeLabels:
-    """Everything one episode produced: its scene, the views grasps were tried in, the attempts."""
+    """Everything one episode produced: its scene, the views grasps were tried in, the labels."""
 
     episode: int
     scene: SceneSpec
     views: tuple[GraspView, ...]
-    attempts: tuple[LabelledAttempt, ...]
+    grasps: tuple[LabelledGrasp, ...]
+
+    @property
+    def executed(self) -> tuple[LabelledGrasp, ...]:
+        return tuple(g for g in self.grasps if g.result is not None)
+
+
+def approach_allowed(cam_to_world: np.ndarray, max_approach_up: float) -> np.ndarray:
+    """(V,) whether each view's approach direction (camera +Z, world frame) rises at most
+    ``max_approach_up`` (world z component of the unit vector); poses (V, 4, 4)."""
+    return np.asarray(cam_to_world)[:, 2, 2] <= max_approach_up
 
 
 def view_grasp_pose(cam_to_world: np.ndarray, point_cam: np.ndarray,
@@ -171,6 +192,45 @@ def view_grasp_pose(cam_to_world: np.ndarray, point_cam: np.ndarray,
     turn = Rotation.from_rotvec([0.0, 0.0, float(angle_rad)]).as_matrix()
     orientation = Rotation.from_matrix(pose[:3, :3] @ turn).as_quat(canonical=True)
     return position, orientation
+
+
+def nearest_surface_m(depth_m: np.ndarray, radius_px: float) -> np.ndarray:
+    """(H, W) nearest metric depth among filled pixels within radius_px of each pixel (NaN where
+    none): ``representation.grasp_depth`` for every pixel at once."""
+    r = int(np.floor(radius_px))
+    rows, cols = np.mgrid[-r:r + 1, -r:r + 1]
+    disk = rows**2 + cols**2 <= radius_px**2
+    filled = np.where(np.isfinite(depth_m), depth_m, np.inf)
+    nearest = minimum_filter(filled, footprint=disk, mode="constant", cval=np.inf)
+    return np.where(np.isfinite(nearest), nearest, np.nan)
+
+
+def view_candidates(batch: ViewBatch, index: int, settings: LabellingSettings, table_z: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Dense candidates of one view: (C, 2) pixels (u, v), (C,) angles, (C, 3) world positions
+    and (C, 3, 3) grasp-frame rotations. Descending grasps back off until the open gripper
+    clears the table top table_z (``mvlab.sim.gripper.clear_of_floor``), as at test time."""
+    depth = batch.depth[index]
+    k = batch.resolution
+    filled = depth > 0
+    depth_m = np.where(filled, batch.camera_depth_m(index, depth), np.nan)
+    surface = nearest_surface_m(depth_m, settings.surface_radius_m / batch.pixel_size_m)
+    v, u = np.nonzero(filled & ((np.add.outer(np.arange(k), np.arange(k)) %
+                                 settings.pixel_step) == 0))
+    angles = -np.pi / 2 + np.pi * np.arange(settings.angles) / settings.angles
+    pixels = np.repeat(np.column_stack([u, v]), settings.angles, axis=0)
+    angle = np.tile(angles, len(u))
+    z = surface[pixels[:, 1], pixels[:, 0]] + settings.execution.grasp_depth_m
+    cam = np.column_stack([(pixels - (k - 1) / 2.0) * batch.pixel_size_m, z])
+    pose = batch.cam_to_world[index]
+    c, s = np.cos(angle), np.sin(angle)
+    turn = np.zeros((len(angle), 3, 3))
+    turn[:, 0, 0], turn[:, 0, 1], turn[:, 1, 0], turn[:, 1, 1] = c, -s, s, c
+    turn[:, 2, 2] = 1.0
+    rotations = pose[:3, :3] @ turn
+    positions = clear_of_floor(cam @ pose[:3, :3].T + pose[:3, 3], rotations, settings.gripper,
+                               table_z)
+    return pixels, angle, positions, rotations
 
 
 def draw_scene_kind(settings: LabellingSettings, rng: np.random.Generator) -> tuple[str, int]:
@@ -200,31 +260,56 @@ def label_episode(objects: Sequence[ObjectSpec], settings: LabellingSettings, se
         gripper = Gripper(world.client, settings.gripper)
         state = p.saveState(physicsClientId=world.client)
         views: list[GraspView] = []
-        attempts: list[LabelledAttempt] = []
+        grasps: list[LabelledGrasp] = []
         for body in sorted(clouds):
-            spec = world.objects[body]
-            basket = _nearest_basket(world, body)
-            for view, labels in _object_labels(clouds[body], spec, episode, settings, rng):
-                executed = 0
-                for rank, label in enumerate(labels):
-                    if executed == settings.executed_per_view:
-                        break
-                    position, orientation = view_grasp_pose(
-                        view.cam_to_world, label.grasp_point_cam, label.grasp.angle)
-                    if settings.skip_blocked and _blocked(world, gripper, position, orientation,
-                                                          label.width_m, body, settings):
-                        p.restoreState(state, physicsClientId=world.client)
-                        continue
-                    result = execute_grasp(world.client, gripper, position, orientation,
-                                           label.width_m, body, basket, settings.execution)
-                    p.restoreState(state, physicsClientId=world.client)
-                    attempts.append(LabelledAttempt(view, label, rank, position, orientation,
-                                                    result))
-                    executed += 1
-                if executed:
+            for view, batch, index in _object_views(clouds[body], world.objects[body], episode,
+                                                    settings):
+                labelled = _label_view(world, gripper, state, body, view, batch, index,
+                                       settings, rng)
+                if labelled:
                     views.append(view)
+                    grasps += labelled
         p.removeState(state, physicsClientId=world.client)
-    return EpisodeLabels(episode, scene, tuple(views), tuple(attempts))
+    return EpisodeLabels(episode, scene, tuple(views), tuple(grasps))
+
+
+def _label_view(world: World, gripper: Gripper, state: int, body: int, view: GraspView,
+                batch: ViewBatch, index: int, settings: LabellingSettings,
+                rng: np.random.Generator) -> list[LabelledGrasp]:
+    """Score a view's dense candidates, lift-test a sample, keep the recordable ones."""
+    pixels, angles, positions, rotations = view_candidates(batch, index, settings,
+                                                           world.table_top_z)
+    if not len(pixels):
+        return []
+    analysis = analyse_grasps(world.client, body, positions, rotations, settings.gripper,
+                              settings.analytic)
+    widths = np.where(np.isfinite(analysis.width_m), analysis.width_m, settings.gripper.stroke_m)
+    quats = Rotation.from_matrix(rotations).as_quat(canonical=True)
+    # Rays starting inside a body (a palm corner below the table top) report no hit: the
+    # placement check catches what the sweep rays cannot.
+    valid = np.array([i for i in np.flatnonzero(analysis.valid)
+                      if not _blocked(world, gripper, positions[i], quats[i], widths[i], settings)],
+                     dtype=np.int64)
+    p.restoreState(state, physicsClientId=world.client)
+    score = np.zeros(len(pixels))
+    score[valid] = analysis.score[valid]
+    touching = np.setdiff1d(np.flatnonzero(analysis.contacts), valid)
+    executed = set(rng.permutation(valid)[:settings.executed_valid].tolist())
+    executed |= set(rng.permutation(touching)[:settings.executed_invalid].tolist())
+    recorded = sorted(executed | {int(i) for i in valid if score[i] >= settings.record_min_score})
+    out = []
+    for i in recorded:
+        quat, width_m = quats[i], float(widths[i])
+        result = None
+        if i in executed:
+            result = lift_test(world.client, gripper, positions[i], quat, width_m, body,
+                               settings.execution, settings.lift)
+            p.restoreState(state, physicsClientId=world.client)
+        out.append(LabelledGrasp(view, float(pixels[i, 0]), float(pixels[i, 1]),
+                                 float(angles[i]), width_m / settings.pixel_size_m, width_m,
+                                 float(score[i]), positions[i], quat, result))
+    gripper.park()
+    return out
 
 
 def _generate(world: World, objects: Sequence[ObjectSpec], settings: LabellingSettings,
@@ -246,69 +331,50 @@ def _generate(world: World, objects: Sequence[ObjectSpec], settings: LabellingSe
 
 
 def _blocked(world: World, gripper: Gripper, position: np.ndarray, orientation: np.ndarray,
-             width_m: float, body: int, settings: LabellingSettings) -> bool:
+             width_m: float, settings: LabellingSettings) -> bool:
     """Whether the gripper, opened as for the attempt and placed at the grasp pose, touches
-    anything but the target body (the caller restores the saved state afterwards)."""
+    anything, the target included (the caller restores the saved state afterwards)."""
     opening = settings.gripper.clamp_width(width_m + settings.execution.width_margin_m)
-    return gripper_blocked(world.client, gripper, [(position, orientation)], opening,
-                           body) is not None
+    gripper.teleport(position, orientation, opening)
+    p.performCollisionDetection(physicsClientId=world.client)
+    return bool(gripper.bodies_in_contact())
 
 
-def _nearest_basket(world: World, body: int) -> BasketRegion:
-    centre = world.aabb(body).mean(axis=0)
-    basket = min(world.baskets, key=lambda b: float(np.linalg.norm(
-        b.inner_aabb.mean(axis=0)[:2] - centre[:2])))
-    return BasketRegion.from_aabb(basket.inner_aabb)
-
-
-def _object_labels(cloud: ObjectCloud, spec: ObjectSpec, episode: int, settings: LabellingSettings,
-                   rng: np.random.Generator) -> list[tuple[GraspView, list[SynthesizedGrasp]]]:
-    """Each allowed grasp view of one object cloud with its valid labels, best first; views
-    without a valid label are left out."""
+def _object_views(cloud: ObjectCloud, spec: ObjectSpec, episode: int,
+                  settings: LabellingSettings) -> list[tuple[GraspView, ViewBatch, int]]:
+    """Each allowed grasp view of one object cloud with its batch and index."""
     try:
-        views: ObjectViews = object_views(cloud.points, cloud.colors, settings.setup,
-                                          settings.projection)
+        views = object_views(cloud.points, cloud.colors, settings.setup, settings.projection)
     except CloudError:
         return []
     batch = views.grasp
     object_id = f"{episode}:{spec.instance_id}"
     allowed = approach_allowed(batch.cam_to_world, settings.max_approach_up)
-    points = np.asarray(cloud.points, dtype=np.float64)
-    out = []
-    for index in np.flatnonzero(allowed).tolist():
-        pose = batch.cam_to_world[index]
-        points_cam = (points - pose[:3, 3]) @ pose[:3, :3]
-        labels = synthesize_grasps(points_cam, batch.pixel_size_m, batch.resolution,
-                                   settings.gripper, rng, settings.candidates_per_view,
-                                   settings.annealing)
-        if labels:
-            view = GraspView(f"{object_id}:{index}", object_id, spec.category, index,
-                             batch.depth[index], pose)
-            out.append((view, labels))
-    return out
+    return [(GraspView(f"{object_id}:{index}", object_id, spec.category, index,
+                       batch.depth[index], batch.cam_to_world[index]), batch, index)
+            for index in np.flatnonzero(allowed).tolist()]
 
 
-def attempt_event(attempt: LabelledAttempt, episode: int, index: int, scene_kind: str,
+def attempt_event(grasp: LabelledGrasp, episode: int, index: int, scene_kind: str,
                   settings: LabellingSettings) -> dict:
-    """The ``mvlab.GraspAttempt`` payload of an attempt, with the image grasp for training.
+    """The ``mvlab.GraspAttempt`` payload of a labelled grasp (fields in the schema's docs).
 
-    Besides the schema's fields: view.key (the /grasp/view frame_id), scene (kind), rank, the
-    image grasp u, v (pixels), angle_rad, width_px and jaw_px, pixel_size_m, the fitness terms
-    (coverage, stability, centre), and the executed opening open_width_m and sim_time_s.
+    outcome: success / failure of the lift test, or not_executed; quality: the analytic score.
     """
-    view, label, result = attempt.view, attempt.label, attempt.result
+    view, result = grasp.view, grasp.result
+    if result is None:
+        outcome, reason = NOT_EXECUTED, None
+    else:
+        outcome, reason = ("success" if result.success else "failure"), result.reason
     return {
         "episode": episode, "attempt": index, "object_id": view.object_id,
         "category": view.category, "method": METHOD,
         "view": {"setup": settings.setup.name, "index": view.index, "key": view.key},
-        "pose": {"position": attempt.position.tolist(),
-                 "orientation": attempt.orientation.tolist()},
-        "width_m": label.width_m, "quality": label.grasp.quality,
-        "outcome": "success" if result.success else "failure", "reason": result.reason,
-        "scene": scene_kind, "rank": attempt.rank,
-        "u": label.grasp.u, "v": label.grasp.v, "angle_rad": label.grasp.angle,
-        "width_px": label.grasp.width, "jaw_px": settings.jaw_px,
-        "pixel_size_m": settings.pixel_size_m, "coverage": label.coverage,
-        "stability": label.stability, "centre": label.centre,
-        "open_width_m": result.open_width_m, "sim_time_s": result.sim_time_s,
+        "pose": {"position": [round(float(x), 6) for x in grasp.position],
+                 "orientation": [round(float(x), 6) for x in grasp.orientation]},
+        "width_m": round(grasp.width_m, 6), "quality": round(grasp.score, 5),
+        "outcome": outcome, "reason": reason, "scene": scene_kind,
+        "u": grasp.u, "v": grasp.v, "angle_rad": round(grasp.angle, 6),
+        "width_px": round(grasp.width_px, 4), "jaw_px": settings.jaw_px,
+        "pixel_size_m": settings.pixel_size_m, "stroke_m": settings.gripper.stroke_m,
     }

@@ -1,8 +1,9 @@
 """Decoding grasp maps into ranked grasps and lifting them to the world (paper III-E).
 
 The quality map is smoothed with a Gaussian, its local maxima are the grasp candidates, ranked
-by smoothed quality; angle and width are read from the smoothed cos/sin and width maps at each
-peak. NaN in any map counts as "no grasp" (quality 0).
+by smoothed quality; angle is read from the smoothed cos/sin maps and width from the width map
+as it is (smoothing would blend the peak's width with the background's, which the network is
+not trained on) at each peak. NaN in any map counts as "no grasp" (quality 0).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ class DecodeSettings:
 
     quality_sigma_px: float = 1.0
     angle_sigma_px: float = 1.0
-    width_sigma_px: float = 1.0
+    width_sigma_px: float = 0.0
     min_distance_px: int = 2
     min_quality: float = 0.05
     top_k: int = 1

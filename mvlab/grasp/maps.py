@@ -1,8 +1,11 @@
 """Pixel-wise grasp maps ``(Q, cos 2phi, sin 2phi, W)`` drawn from grasp rectangles (as GG-CNN).
 
-Each positive rectangle marks its centre third (along the closing direction, full jaw size
-across) with quality 1, the doubled-angle encoding of its angle (continuous under phi -> phi + pi)
-and its width divided by ``max_width_px``. Where rectangles overlap, later ones win.
+Every positive rectangle of a view marks its centre third (along the closing direction, full jaw
+size across) with quality 1, the doubled-angle encoding of its angle (continuous under
+phi -> phi + pi) and its width divided by ``max_width_px``. Where rectangles overlap, the one of
+highest ``quality`` wins (they are drawn in ascending quality, ties in the given order), so a
+pixel's angle and width are those of its best label. Pixels with quality 0 carry no angle or
+width target: training masks those losses to the positive pixels.
 """
 
 from __future__ import annotations
@@ -62,7 +65,7 @@ def draw_grasp_maps(
     sin2 = np.zeros(shape, np.float32)
     width_map = np.zeros(shape, np.float32)
     rows, cols = np.mgrid[0:height, 0:width].astype(np.float64)
-    for grasp in grasps:
+    for grasp in sorted(grasps, key=lambda g: g.quality):
         params = (grasp.u, grasp.v, grasp.angle, grasp.width)
         if not np.all(np.isfinite(params)):
             continue

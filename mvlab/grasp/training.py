@@ -1,9 +1,14 @@
 """Training the grasp autoencoder on in-memory labelled views (paper V-B).
 
-Loss: Huber (delta 1) on the four grasp maps plus ``reconstruction_weight`` times Huber on the
-reconstructed depth; Adam, learning rate 1e-3, batch 16 by default. The 80/20 train/validation
-split, the shuffling, the augmentation and torch's initial state all follow from one seed.
-Validation reports the loss and the rectangle-metric success rate of each view's top-1 grasp.
+Loss: Huber (delta 1) on the quality map over every pixel, plus Huber on cos 2phi, sin 2phi and
+width averaged over the positive pixels only (quality target > 0: elsewhere there is no angle or
+width to learn, and a zero target there would pull the widths to 0), plus
+``reconstruction_weight`` times Huber on the reconstructed depth; Adam, learning rate 1e-3,
+batch 16 by default. The 80/20 train/validation split, the shuffling, the augmentation and
+torch's initial state all follow from one seed. Validation reports the loss and two top-1
+rectangle-metric success rates: against any positive rectangle of the view with jaw = width / 2
+(GG-CNN, GR-ConvNet) and the strict one with the fixed jaw ``jaw_px``. The weights of the epoch
+with the best validation success rate (jaw = width / 2; ties: the earlier) are kept.
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ HUBER_DELTA = 1.0
 @dataclass(frozen=True)
 class TrainingSettings:
     """Optimisation and evaluation settings; ``augment=None`` trains on the views as they are,
-    ``jaw_px`` is the rectangle jaw size used for targets and the metric (None = width / 2)."""
+    ``jaw_px`` is the rectangle jaw size of the targets and of the strict metric (None =
+    width / 2)."""
 
     epochs: int = 50
     batch_size: int = 16
@@ -72,9 +78,15 @@ def grasp_loss(
     target_depth: torch.Tensor,
     reconstruction_weight: float,
 ) -> torch.Tensor:
-    """Huber loss summed over the four maps (N, 4, H, W) plus the weighted reconstruction term."""
+    """Quality loss over all pixels + angle and width losses over positive pixels (targets
+    (N, 4, H, W), see the module docstring) + the weighted reconstruction term."""
     maps = output.maps()
-    map_loss = sum(F.huber_loss(maps[:, i], target_maps[:, i], delta=HUBER_DELTA) for i in range(4))
+    positive = (target_maps[:, 0] > 0).to(maps.dtype)
+    count = positive.sum().clamp(min=1.0)
+    map_loss = F.huber_loss(maps[:, 0], target_maps[:, 0], delta=HUBER_DELTA)
+    for i in (1, 2, 3):
+        error = F.huber_loss(maps[:, i], target_maps[:, i], delta=HUBER_DELTA, reduction="none")
+        map_loss = map_loss + (error * positive).sum() / count
     if reconstruction_weight == 0:
         return map_loss
     recon = F.huber_loss(output.reconstruction, target_depth, delta=HUBER_DELTA)
@@ -100,8 +112,8 @@ def _batch_tensors(
 
 def _validate(
     model: GraspNet, samples: Sequence[GraspSample], settings: TrainingSettings
-) -> tuple[float, float]:
-    """Validation loss and top-1 rectangle-metric success rate."""
+) -> tuple[float, float, float]:
+    """Validation loss and top-1 success rates (jaw = width / 2, and the strict fixed jaw)."""
     max_width = model.config.max_width_px
     truths = [s.grasps for s in samples]
     depth, targets = _batch_tensors([s.depth for s in samples], truths, max_width, settings.jaw_px)
@@ -116,14 +128,17 @@ def _validate(
             loss_sum += loss.item() * len(out.quality)
             maps += [GraspMaps.from_stack(m) for m in out.maps().numpy()]
     top1 = [next(iter(decode_grasps(m, max_width, settings.decode)), None) for m in maps]
-    return loss_sum / len(depth), success_rate(top1, truths, settings.jaw_px)
+    return (loss_sum / len(depth), success_rate(top1, truths, None),
+            success_rate(top1, truths, settings.jaw_px))
 
 
 def train_grasp_net(
     model: GraspNet, samples: Sequence[GraspSample], settings: TrainingSettings
 ) -> dict[str, list[float] | int]:
-    """Train ``model`` in place; returns per-epoch ``train_loss``, ``val_loss``,
-    ``val_success_rate`` and the split sizes, as plain lists and numbers."""
+    """Train ``model`` in place, ending with the best epoch's weights; returns per-epoch
+    ``train_loss``, ``val_loss``, ``val_success_rate`` (jaw = width / 2),
+    ``val_strict_success_rate`` (fixed jaw), ``best_epoch`` and the split sizes, as plain lists
+    and numbers."""
     if not samples:
         raise ValueError("train_grasp_net needs at least one sample")
     shapes = {s.depth.shape for s in samples}
@@ -138,6 +153,8 @@ def train_grasp_net(
     train_losses: list[float] = []
     val_losses: list[float] = []
     val_rates: list[float] = []
+    strict_rates: list[float] = []
+    best_epoch, best_state = -1, None
     epochs = tqdm(range(settings.epochs), desc="grasp-net", disable=not settings.progress)
     for _ in epochs:
         model.train()
@@ -162,15 +179,22 @@ def train_grasp_net(
             loss.backward()
             optimiser.step()
             total += loss.item() * len(batch)
-        val_loss, val_rate = _validate(model, val_samples, settings)
+        val_loss, val_rate, strict_rate = _validate(model, val_samples, settings)
         train_losses.append(total / len(order))
         val_losses.append(val_loss)
         val_rates.append(val_rate)
+        strict_rates.append(strict_rate)
+        if best_state is None or val_rate > val_rates[best_epoch]:
+            best_epoch = len(val_rates) - 1
+            best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
         epochs.set_postfix(train=f"{train_losses[-1]:.4f}", val=f"{val_loss:.4f}", success=val_rate)
+    model.load_state_dict(best_state)
     return {
         "train_loss": train_losses,
         "val_loss": val_losses,
         "val_success_rate": val_rates,
+        "val_strict_success_rate": strict_rates,
+        "best_epoch": best_epoch,
         "train_size": len(train_idx),
         "val_size": len(val_idx),
     }

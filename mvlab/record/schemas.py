@@ -45,8 +45,10 @@ Event fields (JSON Schemas in ``EVENT_SCHEMAS``; ``?`` marks nullable, ``+`` ext
   correct?, view_id, known_categories, stored_instances, window_accuracy?
 - mvlab.GraspAttempt +: episode, attempt, object_id, category?, method, view {setup, index?},
   pose? {position [x, y, z] metres, orientation [x, y, z, w]} in the world frame, width_m,
-  quality, outcome (success|failure), reason? (pose and view.index are null where a method
-  found no grasp or used no view: grasp evaluation)
+  quality, outcome (success|failure|not_executed: a scored label that was not run), reason?
+  (pose and view.index are null where a method found no grasp or used no view: grasp
+  evaluation); optional (grasp labels, read by ``mvlab.grasp.dataset``): u, v, angle_rad,
+  width_px (the image grasp, pixels / radians), jaw_px, pixel_size_m, stroke_m
 - mvlab.SceneSpec +: seed, objects [{instance_id, category?, urdf, scale, position (metres),
   orientation_xyzw}]
 - mvlab.Episode +: episode, event (start|end|summary)
@@ -54,7 +56,9 @@ Event fields (JSON Schemas in ``EVENT_SCHEMAS``; ``?`` marks nullable, ``+`` ext
 
 Every recording starts with a metadata record ``mvlab.session`` (keys in ``SESSION_KEYS``:
 mvlab_version, git_commit, task, seed, start_time, python_version, torch_version; all strings)
-and holds the fully resolved run configuration as the attachment ``config.yaml``.
+and holds the fully resolved run configuration as the attachment ``config.yaml``. A run that
+read a recognition dataset also holds the metadata record ``mvlab.dataset`` (``DATASET_METADATA``):
+where that dataset is and its content digest, so replaying the session finds it again.
 """
 
 from dataclasses import dataclass
@@ -77,6 +81,7 @@ SESSION_KEYS = (
 )
 CONFIG_ATTACHMENT = "config.yaml"
 CONFIG_MEDIA_TYPE = "application/yaml"
+DATASET_METADATA = "mvlab.dataset"
 
 PROTOBUF = "protobuf"
 JSON = "json"
@@ -183,10 +188,19 @@ EVENT_SCHEMAS: dict[str, dict] = {
             },
             "width_m": {"type": "number"},
             "quality": {"type": "number"},
-            "outcome": {"type": "string", "enum": ["success", "failure"]},
+            "outcome": {"type": "string", "enum": ["success", "failure", "not_executed"]},
             "reason": _NULLABLE_STRING,
+            # the image grasp and view constants grasp training reads (mvlab.grasp.dataset)
+            "u": {"type": "number"},
+            "v": {"type": "number"},
+            "angle_rad": {"type": "number"},
+            "width_px": {"type": "number"},
+            "jaw_px": {"type": "number"},
+            "pixel_size_m": {"type": "number"},
+            "stroke_m": {"type": "number"},
         },
         extra=True,
+        optional=("u", "v", "angle_rad", "width_px", "jaw_px", "pixel_size_m", "stroke_m"),
     ),
     "mvlab.SceneSpec": _object(
         {

@@ -86,10 +86,6 @@ class DatasetConfig:
     # PCA reference frame); empty and all-NaN views are skipped too, each with a warning
     min_points: int = 3
     strict: bool = False  # real datasets: an empty / all-NaN / too-small view is an error
-    # real datasets: views with fewer finite points are skipped (3: the fewest that define the
-    # PCA reference frame); empty and all-NaN views are skipped too, each with a warning
-    min_points: int = 3
-    strict: bool = False  # real datasets: an empty / all-NaN / too-small view is an error
 
 
 @dataclass
@@ -119,7 +115,7 @@ class GripperConfig:
     """
 
     stroke_m: float = 0.14
-    grasp_depth_m: float = 0.02
+    grasp_depth_m: float = 0.03
 
 
 @dataclass
@@ -213,9 +209,12 @@ class GraspDataTask:
 
     object_sets: training objects (synthetic library, random_urdfs, URDF directories; never the
     evaluation YCB set); scene_weights: chance of each scene kind; crowded_objects: [min, max]
-    objects of packed and pile scenes; max_approach_up: views whose approach (camera +Z) has a
-    world z above this are skipped; skip_blocked: labels whose gripper at the grasp pose touches
-    the table or another object are not executed. shards x episodes_per_shard episodes in all;
+    objects of packed and pile scenes; pixel_step / angles: dense candidates at object pixels
+    with (u + v) % pixel_step == 0, each at `angles` closing angles; executed_valid /
+    executed_invalid: analytically valid and invalid-but-touching candidates lift-tested per
+    view; record_min_score: unexecuted valid candidates scoring below this are not recorded;
+    max_approach_up: views whose approach (camera +Z) has a world z above this are skipped.
+    Gripper and object physics come from `sim`. shards x episodes_per_shard episodes in all;
     this process fills shards [shard_start, shard_stop) (None: to the end).
     """
 
@@ -226,11 +225,12 @@ class GraspDataTask:
     isolated_objects: int = 1
     crowded_objects: list[int] = field(default_factory=lambda: [4, 6])
     scene_redraws: int = 5
-    candidates_per_view: int = 32
-    executed_per_view: int = 4
-    annealing_iterations: int = 150
+    pixel_step: int = 1
+    angles: int = 8
+    executed_valid: int = 8
+    executed_invalid: int = 2
+    record_min_score: float = 0.3
     max_approach_up: float = 0.2
-    skip_blocked: bool = True
     episodes_per_shard: int = 10
     shards: int = 200
     shard_start: int = 0
@@ -258,6 +258,10 @@ class TrainGraspTask:
     val_fraction: float = 0.2
     augment: bool = True
     min_positives: int = 1
+    # unexecuted labels scoring >= min_score are positives while the score's precision on the
+    # executed ones at that threshold is >= min_precision (mvlab.grasp.dataset)
+    min_score: float = 0.3
+    min_precision: float = 0.9
     jaw_px: float | None = None
     max_width_px: float | None = None
     output: str | None = None

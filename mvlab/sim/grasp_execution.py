@@ -90,10 +90,12 @@ class GraspSettings:
     hold_check_interval_steps, which also paces the checks that the object is still held).
     grasp_depth_m: how far past the nearest visible surface, along the approach, a grasp from a
     view puts the pads' centre (callers turning view grasps into poses read it; the execution
-    itself goes to the pose it is given).
+    itself goes to the pose it is given). 3 cm: lift tests of analytically valid labels on
+    isolated objects succeed 46/46 at 3 cm, 58/59 at 1 and 2 cm, 45/46 at 0 cm
+    (``bench/grasp_labelling.py``).
     """
 
-    grasp_depth_m: float = 0.02
+    grasp_depth_m: float = 0.03
     width_margin_m: float = 0.02
     pregrasp_distance_m: float = 0.10
     approach_speed_m_s: float = 0.25
@@ -280,3 +282,77 @@ def _settled(gripper: Gripper, object_id: int, settings: GraspSettings) -> bool:
     supports = {c[2] for c in p.getContactPoints(bodyA=object_id, physicsClientId=client)}
     linear, _ = p.getBaseVelocity(object_id, physicsClientId=client)
     return bool(supports) and float(np.linalg.norm(linear)) < settings.settle_speed_m_s
+
+
+@dataclass(frozen=True)
+class LiftSettings:
+    """The cheap verification of a grasp (metres, seconds): placed open at the pose, close, lift
+    lift_height_m straight up, shake shake_m along world x and back, hold hold_time_s.
+    Success: both fingers still touch the object and it hangs at least half the lift above where
+    it started. Skipping the approach (the analytic test sweeps it) and the basket carry makes it
+    about a fifth of a pick-and-place's simulated time."""
+
+    lift_height_m: float = 0.10
+    shake_m: float = 0.03
+    hold_time_s: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("lift_height_m", "shake_m", "hold_time_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"LiftSettings.{name} must be > 0, got {getattr(self, name)}")
+
+
+def lift_test(client: int, gripper: Gripper, position: np.ndarray, orientation: np.ndarray,
+              width_m: float, object_id: int, settings: GraspSettings | None = None,
+              lift: LiftSettings | None = None) -> GraspResult:
+    """Verify a grasp by closing at the pose (opened to width_m + margin), lifting and shaking.
+
+    Fails with collision_on_approach when the opened gripper at the pose touches anything,
+    nothing_grasped when a finger does not touch the object after closing, and
+    slipped_during_transport when it is lost while lifting, shaking or holding. The gripper is
+    parked afterwards; no random numbers are drawn.
+    """
+    settings = settings or GraspSettings()
+    lift = lift or LiftSettings()
+    pos, orn = _validate_pose(position, orientation)
+    if not np.isfinite(width_m) or width_m < 0:
+        raise ValueError(f"grasp width_m must be finite and >= 0 metres, got {width_m}")
+    open_width = gripper.geometry.clamp_width(width_m + settings.width_margin_m)
+    clock = _Clock(client)
+    try:
+        reason = _run_lift(clock, gripper, pos, orn, open_width, object_id, settings, lift)
+    finally:
+        gripper.park()
+    final = np.mean(object_aabb(client, object_id), axis=0)
+    return GraspResult(success=reason is None, reason=None if reason is None else str(reason),
+                       object_position=tuple(float(v) for v in final),
+                       sim_time_s=clock.steps * clock.dt, open_width_m=open_width)
+
+
+def _run_lift(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarray,
+              open_width: float, object_id: int, settings: GraspSettings,
+              lift: LiftSettings) -> GraspFailure | None:
+    client = clock.client
+    gripper.teleport(pos, orn, open_width)
+    p.performCollisionDetection(physicsClientId=client)
+    if gripper.bodies_in_contact():
+        return GraspFailure.COLLISION_ON_APPROACH
+    start_z = float(object_aabb(client, object_id)[0][2])
+    gripper.command_width(0.0, settings.grip_force_n)
+    for i in range(clock.n_steps(settings.close_time_s)):
+        clock.step()
+        if i >= MIN_CLOSE_STEPS and gripper.finger_speed() < settings.close_stall_speed_m_s:
+            break
+    if not all(gripper.fingers_touching(object_id)):
+        return GraspFailure.NOTHING_GRASPED
+    top = pos + np.array([0.0, 0.0, lift.lift_height_m])
+    waypoints = [pos, top]
+    waypoints += [top + np.array([lift.shake_m, 0.0, 0.0]), top]
+    for start, end in zip(waypoints[:-1], waypoints[1:], strict=True):
+        if not _carry(clock, gripper, start, end, orn, object_id, settings):
+            return GraspFailure.SLIPPED_DURING_TRANSPORT
+    for _ in range(clock.n_steps(lift.hold_time_s)):
+        clock.step()
+    held = all(gripper.fingers_touching(object_id))
+    raised = object_aabb(client, object_id)[0][2] - start_z >= lift.lift_height_m / 2
+    return None if held and raised else GraspFailure.SLIPPED_DURING_TRANSPORT

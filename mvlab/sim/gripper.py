@@ -84,6 +84,38 @@ class GripperGeometry:
         return np.all(np.abs(pts) <= half, axis=1)
 
 
+    def corners(self, width_m: float) -> np.ndarray:
+        """(16, 3) grasp-frame corners (metres) of both fingers opened to width_m and the palm."""
+        half = self.clamp_width(width_m) / 2
+        xs = (-half - self.pad_thickness_m, half + self.pad_thickness_m)
+        ys = (-self.pad_width_m / 2, self.pad_width_m / 2)
+        zs = (self.palm_face_z_m, self.fingertip_z_m)
+        fingers = [(x, y, z) for x in xs for y in ys for z in zs]
+        px, py, pz = (s / 2 for s in self.palm_size_m)
+        palm = [(x, y, z) for x in (-px, px) for y in (-py, py)
+                for z in (self.palm_face_z_m, self.palm_face_z_m - 2 * pz)]
+        return np.array(fingers + palm)
+
+
+def clear_of_floor(positions: np.ndarray, rotations: np.ndarray, geometry: GripperGeometry,
+                   floor_z: float, clearance_m: float = 0.005,
+                   min_descent: float = 0.3) -> np.ndarray:
+    """Grasp positions (N, 3) moved back along their approach until the fully open gripper's
+    lowest corner is clearance_m above floor_z (world metres; the table top).
+
+    rotations (N, 3, 3): grasp frame to world. Only poses whose approach descends (world z of
+    +Z at most -min_descent) move: backing off a near-horizontal approach barely rises.
+    """
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    rotations = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
+    corners = geometry.corners(geometry.stroke_m)
+    lowest = positions[:, 2] + np.einsum("nj,kj->nk", rotations[:, 2], corners).min(axis=1)
+    approach_z = rotations[:, 2, 2]
+    need = np.maximum(floor_z + clearance_m - lowest, 0.0)
+    shift = np.where(approach_z <= -min_descent, need / np.maximum(-approach_z, 1e-9), 0.0)
+    return positions - shift[:, None] * rotations[:, :, 2]
+
+
 class Gripper:
     """The gripper body in one pybullet client, its pose constraint and finger motors.
 

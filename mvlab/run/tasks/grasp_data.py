@@ -1,16 +1,18 @@
-"""Grasp labels verified in simulation, written as resumable shards of episodes (paper V-A).
+"""Dense grasp labels, a sample verified in simulation, in resumable shards of episodes (V-A).
 
 Shard i holds episodes [i * n, (i + 1) * n) (n = task.episodes_per_shard) and is written to
 ``<cache_dir>/grasp_data/<settings-hash>/shard-NNNNN.mcap`` under a temporary name, renamed
 when complete. Episode e depends only on (seed, e) and the settings, so an interrupted run
 resumes by skipping the shards that exist, and processes given disjoint
 [task.shard_start, task.shard_stop) ranges fill one dataset together. The session records one
-``/episode`` event per shard of the range (written or cached) and a summary.
+``/episode`` event per shard of the range (written or cached) and a summary with the executed
+attempts, the recorded labels and their rates per second of this run. The gripper, grasp depth
+and object physics come from ``cfg.sim`` (``mvlab.run.grasping``); the shard layout and the
+settings hash belong to ``mvlab.grasp.dataset``.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
@@ -25,23 +27,24 @@ from mvlab.run.context import RunContext
 from mvlab.run.objects import resolve_object_set
 from mvlab.run.recognition import projection_of, viewpoint_setup_of
 
-EPISODE_NS = 1_000_000_000  # logical time between episodes in a shard
-VIEW_NS = 1_000_000  # logical time between the grasp views of an episode
 EVALUATION_ONLY = ("ycb",)  # object sets kept out of training data (folder names)
+STAT_NAMES = ("episodes", "views", "attempts", "successes", "labels")
 
 
 def labelling_settings(cfg: DictConfig):
-    """LabellingSettings of a grasp_data task config and the run's views settings."""
+    """LabellingSettings of a grasp_data task config, the run's views and its ``sim`` group."""
     from mvlab.episodes.grasp_labelling import LabellingSettings
+    from mvlab.run.grasping import grasp_settings, gripper_geometry, world_config
 
     t = cfg.task
-    return LabellingSettings.for_views(
-        viewpoint_setup_of(cfg), projection_of(cfg), annealing_iterations=t.annealing_iterations,
+    return LabellingSettings(
+        setup=viewpoint_setup_of(cfg), projection=projection_of(cfg),
         scene_weights=tuple((str(k), float(w)) for k, w in t.scene_weights.items()),
         isolated_objects=t.isolated_objects, crowded_objects=tuple(t.crowded_objects),
-        scene_redraws=t.scene_redraws, candidates_per_view=t.candidates_per_view,
-        executed_per_view=t.executed_per_view, max_approach_up=t.max_approach_up,
-        skip_blocked=t.skip_blocked)
+        scene_redraws=t.scene_redraws, pixel_step=t.pixel_step, angles=t.angles,
+        executed_valid=t.executed_valid, executed_invalid=t.executed_invalid,
+        record_min_score=float(t.record_min_score), max_approach_up=t.max_approach_up,
+        gripper=gripper_geometry(cfg), execution=grasp_settings(cfg), world=world_config(cfg))
 
 
 def dataset_settings(cfg: DictConfig) -> dict:
@@ -64,11 +67,6 @@ def dataset_settings(cfg: DictConfig) -> dict:
     }
 
 
-def settings_digest(settings: dict) -> str:
-    blob = json.dumps(settings, sort_keys=True, default=list)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-
 def training_objects(cfg: DictConfig, ctx: RunContext) -> list:
     """The union of the configured object sets; evaluation-only sets are refused."""
     objects = []
@@ -89,33 +87,22 @@ def write_shard(path: Path, episodes: range, objects: list, settings, seed: int,
                 config_text: str, bar: tqdm) -> None:
     """Label ``episodes`` into the shard recording ``path``, which appears when complete."""
     from mvlab.episodes.grasp_labelling import attempt_event, label_episode
-    from mvlab.record import Recorder
-    from mvlab.record.schemas import GRASP_VIEW_TOPIC
+    from mvlab.grasp.dataset import ShardWriter
 
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with Recorder(tmp, task="grasp_data", seed=seed, config_yaml=config_text) as rec:
+    with ShardWriter(path, seed, config_text) as writer:
         for episode in episodes:
-            t0 = episode * EPISODE_NS
-            rec.log_event("Episode", {"episode": episode, "event": "start"}, t0)
             labels = label_episode(objects, settings, seed, episode)
-            rec.log_event("SceneSpec", {"episode": episode, **labels.scene.to_dict()}, t0)
-            if (len(labels.views) + 1) * VIEW_NS >= EPISODE_NS:
-                raise ValueError(f"episode {episode}: {len(labels.views)} grasp views overflow "
-                                 "the episode's logical time span")
-            view_time = {v.key: t0 + (j + 1) * VIEW_NS for j, v in enumerate(labels.views)}
-            for view in labels.views:
-                rec.log_depth(view.depth, view_time[view.key], topic=GRASP_VIEW_TOPIC,
-                              frame_id=view.key)
-            for index, attempt in enumerate(labels.attempts):
-                event = attempt_event(attempt, episode, index, labels.scene.kind, settings)
-                rec.log_event("GraspAttempt", event, view_time[attempt.view.key])
-            successes = sum(a.result.success for a in labels.attempts)
-            rec.log_event("Episode", {"episode": episode, "event": "end",
-                                      "scene": labels.scene.kind, "views": len(labels.views),
-                                      "attempts": len(labels.attempts), "successes": successes},
-                          t0 + EPISODE_NS - 1)
+            writer.start_episode(episode, labels.scene.to_dict())
+            writer.views(episode, [(v.key, v.depth) for v in labels.views])
+            for index, grasp in enumerate(labels.grasps):
+                writer.attempt(attempt_event(grasp, episode, index, labels.scene.kind, settings))
+            executed = labels.executed
+            writer.end_episode(episode, {
+                "scene": labels.scene.kind, "views": len(labels.views),
+                "attempts": len(executed),
+                "successes": sum(g.result.success for g in executed),
+                "labels": len(labels.grasps)})
             bar.update()
-    os.replace(tmp, path)
 
 
 def shard_stats(path: Path) -> dict:
@@ -129,23 +116,21 @@ def shard_stats(path: Path) -> dict:
             if event["event"] == "end":
                 kind = event["scene"]
                 counts[(kind, "episodes")] += 1
-                for name in ("views", "attempts", "successes"):
+                for name in ("views", "attempts", "successes", "labels"):
                     counts[(kind, name)] += int(event[name])
     kinds = sorted({kind for kind, _ in counts})
-    return {kind: {name: counts[(kind, name)]
-                   for name in ("episodes", "views", "attempts", "successes")} for kind in kinds}
+    return {kind: {name: counts[(kind, name)] for name in STAT_NAMES} for kind in kinds}
 
 
 def _totals(per_kind: dict) -> dict:
-    names = ("episodes", "views", "attempts", "successes")
-    totals = {name: sum(k[name] for k in per_kind.values()) for name in names}
+    totals = {name: sum(k[name] for k in per_kind.values()) for name in STAT_NAMES}
     attempts = totals["attempts"]
     totals["success_rate"] = totals["successes"] / attempts if attempts else None
     return totals
 
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict:
-    from mvlab.grasp.dataset import data_dir, shard_path
+    from mvlab.grasp.dataset import data_dir, settings_digest, shard_path
 
     task = cfg.task
     stop = task.shards if task.shard_stop is None else task.shard_stop
@@ -201,6 +186,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                    "complete": len(list(directory.glob("shard-*.mcap")))},
         "seconds": seconds, "attempts_written": new["attempts"],
         "attempts_per_s": new["attempts"] / seconds if new["attempts"] else None,
+        "labels_written": new["labels"],
+        "labels_per_hour": 3600 * new["labels"] / seconds if new["labels"] else None,
     }
     rec.log_event("Episode", {"episode": "grasp_data", "event": "summary", **summary}, stop)
     return summary

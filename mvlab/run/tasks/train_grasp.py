@@ -1,15 +1,16 @@
 """Train the grasp autoencoder on a recorded grasp dataset and write its checkpoint (paper V-B).
 
-The data are the shards of a grasp_data settings hash (or a shard directory or file); each view
-with enough successful grasps is a sample. The 80/20 split, the initial weights, the shuffling
-and the augmentation follow from the run's seed. The checkpoint (weights, config, metrics;
-``torch.load(weights_only=True)`` loadable) goes to ``<run_dir>/grasp_net.pt`` and, with
-task.output set, there too.
+The data are the shards of a grasp_data settings hash (or a shard directory or file), read by
+``mvlab.grasp.dataset`` (which decides the positives: verified successes, plus unexecuted labels
+scoring >= task.min_score while the score's measured precision is >= task.min_precision); each
+view with enough positives is a sample. The checkpoint keeps the best validation epoch. The
+80/20 split, the initial weights, the shuffling and the augmentation follow from the run's seed.
+The checkpoint (weights, config, metrics; ``torch.load(weights_only=True)`` loadable) goes to
+``<run_dir>/grasp_net.pt`` and, with task.output set, there too.
 """
 
 from __future__ import annotations
 
-import json
 import re
 import time
 from pathlib import Path
@@ -24,9 +25,9 @@ _DIGEST = re.compile(r"[0-9a-f]{16}")
 
 def data_source(cfg: DictConfig, ctx: RunContext) -> Path:
     """The dataset task.data names: a settings hash, a path, or (empty) the default settings."""
-    from mvlab.grasp.dataset import data_dir
+    from mvlab.grasp.dataset import data_dir, settings_digest
     from mvlab.run.config import GraspDataTask
-    from mvlab.run.tasks.grasp_data import dataset_settings, settings_digest
+    from mvlab.run.tasks.grasp_data import dataset_settings
 
     data = str(cfg.task.data)
     if not data:
@@ -47,17 +48,13 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     from mvlab.grasp.dataset import read_grasp_dataset, shard_paths
     from mvlab.grasp.training import TrainingSettings, train_grasp_net
     from mvlab.models.grasp_net import GraspNetConfig, build_grasp_net
-    from mvlab.record import Recording
 
     task = cfg.task
     start = time.perf_counter()
     source = data_source(cfg, ctx)
     paths = shard_paths(source)
-    data = read_grasp_dataset(paths, task.min_positives)
-    with Recording(paths[0]) as first:
-        recorded = json.loads(first.config())
-    stroke_m = float(recorded["labelling"]["gripper"]["stroke_m"])
-    max_width_px = task.max_width_px or stroke_m / data.pixel_size_m
+    data = read_grasp_dataset(paths, task.min_positives, task.min_score, task.min_precision)
+    max_width_px = task.max_width_px or data.stroke_m / data.pixel_size_m
     jaw_px = data.jaw_px if task.jaw_px is None else float(task.jaw_px)
     torch.set_num_threads(int(cfg.torch_threads))
     model = build_grasp_net(GraspNetConfig(max_width_px=float(max_width_px)), seed=ctx.seed)
@@ -69,12 +66,21 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     history = train_grasp_net(model, data.samples, settings)
     for epoch, (train, val, rate) in enumerate(zip(history["train_loss"], history["val_loss"],
                                                    history["val_success_rate"], strict=True)):
-        ctx.recorder.log_event("Episode", {"episode": epoch, "event": "end", "train_loss": train,
-                                           "val_loss": val, "val_success_rate": rate}, epoch)
+        ctx.recorder.log_event("Episode", {
+            "episode": epoch, "event": "end", "train_loss": train, "val_loss": val,
+            "val_success_rate": rate,
+            "val_strict_success_rate": history["val_strict_success_rate"][epoch]}, epoch)
     dataset = {"source": str(source), "shards": len(paths), "views": len(data.samples),
-               "positive_grasps": data.positives, "attempts": data.attempts}
+               "positive_grasps": data.positives, "positives_per_view": data.positives_per_view,
+               "executed_attempts": data.executed, "executed_successes": data.executed_successes,
+               "negatives": data.negatives, "score_precision": data.precision,
+               "unexecuted_used": data.unexecuted_used, "min_score": task.min_score}
+    best = history["best_epoch"]
     metrics = {
-        "val_success_rate": history["val_success_rate"][-1],
+        "val_success_rate": history["val_success_rate"][best],
+        "val_strict_success_rate": history["val_strict_success_rate"][best],
+        "best_epoch": best,
+        "val_strict_success_rate_per_epoch": history["val_strict_success_rate"],
         "train_loss": history["train_loss"], "val_loss": history["val_loss"],
         "val_success_rate_per_epoch": history["val_success_rate"],
         "train_size": history["train_size"], "val_size": history["val_size"], "dataset": dataset,
@@ -86,8 +92,9 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                      "learning_rate": task.learning_rate,
                      "reconstruction_weight": task.reconstruction_weight,
                      "val_fraction": task.val_fraction, "augment": bool(task.augment),
-                     "min_positives": task.min_positives},
-        "data": {"source": str(source), "labelling": recorded["labelling"]},
+                     "min_positives": task.min_positives, "min_score": task.min_score,
+                     "min_precision": task.min_precision},
+        "data": {"source": str(source), "stroke_m": data.stroke_m},
     }
     checkpoint = save_checkpoint(ctx.run_dir / CHECKPOINT_NAME, model, config, metrics)
     outputs = [str(checkpoint)]
