@@ -32,13 +32,14 @@ bench: $(STAMP)
 		OMP_WAIT_POLICY=PASSIVE $(BIN)/python $$b --json recordings/bench/$$name.json || exit 1; \
 	done
 
-# Grasp labels verified in simulation (two processes on disjoint shards; re-running resumes),
-# then the grasp network trained on them and shipped. Takes about an hour on 2 cores.
+# Grasp labels verified in simulation (two processes on disjoint shards of the cache; re-running
+# resumes), then the grasp network trained on them and shipped. Grasp views of the orthographic
+# setup, as the shipped network was made. Takes about an hour on 2 cores.
 grasp-model: $(STAMP)
-	$(BIN)/mvlab task=grasp_data task.shard_stop=100 hydra.run.dir=recordings/grasp_data/a & \
-	$(BIN)/mvlab task=grasp_data task.shard_start=100 hydra.run.dir=recordings/grasp_data/b & \
+	$(BIN)/mvlab task=grasp_data views=orthographic task.shard_stop=100 & \
+	$(BIN)/mvlab task=grasp_data views=orthographic task.shard_start=100 & \
 	wait
-	$(BIN)/mvlab task=train_grasp task.output=mvlab/models/weights/grasp_net.pt
+	$(BIN)/mvlab task=train_grasp views=orthographic task.output=mvlab/models/weights/grasp_net.pt
 
 # The grasp evaluation table of the README (paper Table III plus pile and clutter rows): every
 # method x scenario on the YCB set, orthographic views as in the paper, a Hydra sweep running two

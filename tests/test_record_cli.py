@@ -1,5 +1,8 @@
 """`mvlab-rec info` and `export` (CSV and Parquet) on a real recording."""
 
+import argparse
+import os
+import stat
 import subprocess
 import sys
 from pathlib import Path
@@ -94,3 +97,34 @@ def test_module_entry_point_runs(recording):
     )
     assert result.returncode == 0, result.stderr
     assert "/grasp/attempt" in result.stdout
+
+
+def test_outputs_follow_the_umask(recording, tmp_path):
+    old = os.umask(0o022)
+    try:
+        assert main(["export", str(recording), "--topic", "/grasp/attempt",
+                     "-o", str(tmp_path / "a.csv")]) == 0
+        assert main(["recover", str(recording), str(tmp_path / "r.mcap")]) == 0
+        os.umask(0o027)
+        assert main(["export", str(recording), "--topic", "/grasp/attempt",
+                     "-o", str(tmp_path / "b.parquet")]) == 0
+    finally:
+        os.umask(old)
+    modes = {name: stat.S_IMODE((tmp_path / name).stat().st_mode)
+             for name in ("a.csv", "r.mcap", "b.parquet")}
+    assert modes == {"a.csv": 0o644, "r.mcap": 0o644, "b.parquet": 0o640}
+    assert len(pd.read_csv(tmp_path / "a.csv")) == 3  # what was written is all there
+
+
+def test_help_has_no_markup_and_describes_every_command():
+    from mvlab.inspect.cli import add_inspect_commands
+    from mvlab.record.cli import build_parser
+
+    parser = build_parser(add_inspect_commands)
+    text = parser.format_help()
+    assert "``" not in text and "`" not in text
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert set(commands.choices) == {"info", "export", "recover", "rerun", "view"}
+    for name, sub in commands.choices.items():
+        assert sub.description and "`" not in sub.format_help(), name
+        assert f"    {name} " in text  # listed with its one-line help

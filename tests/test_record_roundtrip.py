@@ -180,16 +180,16 @@ def test_events_are_validated(tmp_path):
     with Recorder(tmp_path / "e.mcap", task="t", seed=0, config_yaml="") as rec:
         with pytest.raises(UnknownEventTypeError, match="Teach"):
             rec.log_event("Teach", {}, 0)
-        with pytest.raises(InvalidEventError, match=r"\$ must contain \['window_acc"):
+        with pytest.raises(InvalidEventError, match=r"\$: 'window_accuracy' is a required prop"):
             rec.log_event("Interaction", {k: v for k, v in INTERACTION.items() if k[0] != "w"}, 0)
-        with pytest.raises(InvalidEventError, match=r"\$.action must be one of"):
+        with pytest.raises(InvalidEventError, match=r"\$.action: 'guess' is not one of"):
             rec.log_event("Interaction", {**INTERACTION, "action": "guess"}, 0)
-        with pytest.raises(InvalidEventError, match=r"\$ must not contain \{'typo'\}"):
+        with pytest.raises(InvalidEventError, match=r"\('typo' was unexpected\)"):
             rec.log_event("Interaction", {**INTERACTION, "typo": 1}, 0)
-        with pytest.raises(InvalidEventError, match=r"\$.iteration must be integer"):
+        with pytest.raises(InvalidEventError, match=r"\$.iteration: True is not of type 'integ"):
             rec.log_event("Interaction", {**INTERACTION, "iteration": True}, 0)
         bad_pose = {**GRASP, "pose": {"position": [0, 0], "orientation": [0, 0, 0, 1]}}
-        with pytest.raises(InvalidEventError, match=r"\$.pose.position must contain at least 3"):
+        with pytest.raises(InvalidEventError, match=r"\$.pose.position: \[0, 0\] is too short"):
             rec.log_event("GraspAttempt", bad_pose, 0)
         with pytest.raises(InvalidEventError, match="not plain JSON"):
             rec.log_event("Interaction", {**INTERACTION, "window_accuracy": float("nan")}, 0)

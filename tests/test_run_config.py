@@ -65,3 +65,13 @@ def test_views_options_are_typed():
     cfg = _compose("views=sphere")
     assert OmegaConf.to_container(cfg.views)["azimuths"] == 4
     assert _compose("views=orbit").views.azimuths == 12
+
+
+def test_first_run_defaults_to_the_best_affordable_setup_and_paper_is_one_override_away():
+    cfg = _compose("task=open_ended")
+    assert cfg.pooling.value == "append"
+    assert (cfg.modality.name.value, cfg.modality.rgb_encoder, cfg.views.setup.value) == (
+        "rgb", "efficientnet_lite0", "sphere")
+    assert (cfg.views.azimuths, cfg.views.elevations) == (4, 3)  # 12 views (README table)
+    paper = _compose("task=open_ended", "modality=depth", "views=orthographic")
+    assert (paper.modality.name.value, paper.views.setup.value) == ("depth", "orthographic")

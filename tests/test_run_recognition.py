@@ -1,6 +1,7 @@
 """Recognition tasks end to end through the Hydra app on a tiny synthetic dataset."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -14,7 +15,7 @@ from mvlab.record import Recording
 
 DATASET = ["dataset.categories=[apple,coffee_mug,cereal_box]", "dataset.instances_per_category=2",
            "dataset.views_per_instance=9", "dataset.image_size=64"]
-FAST_RGB = ["modality=rgb", "modality.rgb_encoder=histogram"]
+FAST_RGB = ["modality=rgb", "modality.rgb_encoder=histogram", "views=orthographic"]
 
 
 @pytest.fixture(scope="module")
@@ -79,6 +80,54 @@ def test_replayed_dataset_reproduces_live_run(tmp_path, cache):
     assert replay["experiments"] == live["experiments"]
 
 
+def test_a_session_recording_is_enough_to_replay_it(tmp_path, cache):
+    live = mvlab(tmp_path / "live", cache, "task=open_ended", "experiments=1", *FAST_RGB)
+    session = tmp_path / "live" / "session.mcap"
+    replay = mvlab(tmp_path / "replay", cache, "task=open_ended", "experiments=1", *FAST_RGB,
+                   "source=replay", f"source.path={session}")
+    assert replay["experiments"] == live["experiments"] and replay["dataset"] == live["dataset"]
+    dataset = Path(Recording(session).metadata()["mvlab.dataset"]["path"])
+    copy = tmp_path / "dataset.mcap"
+    copy.write_bytes(dataset.read_bytes())
+    try:  # the followed dataset changed, then gone: one line naming the session and the file
+        dataset.write_bytes(copy.read_bytes() + b"\0")
+        for state in ("changed since the session was recorded", "is gone"):
+            result = subprocess.run(
+                [sys.executable, "-m", "mvlab.run.app", *DATASET, "task=open_ended", *FAST_RGB,
+                 "source=replay", f"source.path={session}", f"cache_dir={cache}",
+                 f"hydra.run.dir={tmp_path / state.split()[0]}"],
+                capture_output=True, text=True, timeout=300)
+            assert result.returncode == 2
+            assert result.stderr.strip() == (f"mvlab: error: {session}: its dataset {dataset} "
+                                             f"{state}" + (" (content digest differs)"
+                                                           if state.startswith("changed") else ""))
+            dataset.unlink(missing_ok=True)
+    finally:
+        dataset.write_bytes(copy.read_bytes())
+
+
+def test_final_lines_say_the_metrics_in_words_and_logs_get_one_line_per_stage(tmp_path, cache):
+    run_dir = tmp_path / "words"
+    result = subprocess.run(
+        [sys.executable, "-m", "mvlab.run.app", *DATASET, "task=open_ended", "experiments=2",
+         *FAST_RGB, "views.hole_radius=1", f"cache_dir={cache}", f"hydra.run.dir={run_dir}"],
+        capture_output=True, text=True, timeout=300)  # hole_radius=1: views encoded afresh
+    assert result.returncode == 0, result.stderr[-3000:]
+    summary = json.loads((run_dir / "summary.json").read_text())
+    lines = result.stdout.strip().splitlines()[-5:]  # after the log lines Hydra prints there
+    for i, row in enumerate(summary["experiments"]):
+        assert lines[i].startswith(
+            f"experiment {i} (seed {i}): learned {row['alc']} of 3 categories after "
+            f"{row['qci']} questions ({row['stop_reason']}); {row['aic']:.1f} instances per "
+            f"category; {100 * row['gca']:.1f} % of answers right; ")
+    assert lines[2].startswith("mean of 2 experiments: ")
+    assert lines[3:] == [f"recording: {run_dir / 'session.mcap'}",
+                         f"summary:   {run_dir / 'summary.json'}"]
+    log = (run_dir / "app.log").read_text()
+    assert "\r" not in log + result.stderr  # no progress-bar redraws outside a terminal
+    assert len(re.findall(r"rgb views \(histogram\): 54 views in \d+\.\d s", log)) == 1
+
+
 def test_offline_cv_and_good_baseline(tmp_path, cache):
     summary = mvlab(tmp_path / "cv", cache, "task=offline_cv", "task.folds=3",
                     "task.representation=good")
@@ -95,7 +144,7 @@ def test_depth_modality_uses_the_grasp_checkpoint(tmp_path, cache):
     net = build_grasp_net(seed=0)
     save_checkpoint(checkpoint, net, net.config.to_dict(), {"note": "untrained"})
     summary = mvlab(tmp_path / "depth", cache, "task=open_ended", "experiments=1",
-                    "modality=depth", f"grasp_checkpoint={checkpoint}")
+                    "modality=depth", "views=orthographic", f"grasp_checkpoint={checkpoint}")
     assert summary["experiments"][0]["alc"] >= 1
     assert summary["representation"]["encoder"]["depth"]["name"] == "grasp_net"
 

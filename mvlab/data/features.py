@@ -8,12 +8,12 @@ encoders the cache holds raw per-view outputs and ``Representations`` builds row
 from __future__ import annotations
 
 import numpy as np
-from tqdm import tqdm
 
 from mvlab.models.feature_cache import FeatureCache
 from mvlab.models.pooling import pool_views
 from mvlab.models.recognition import RecognitionPipeline
 from mvlab.models.representation import ObjectEncoder, fuse_modalities
+from mvlab.progress import progress_bar
 
 
 def dataset_features(source, pipeline: RecognitionPipeline, cache: FeatureCache | None = None,
@@ -123,7 +123,7 @@ def _cached_rows(source, view_ids, key, cache, progress, desc, compute_one) -> n
     def compute(positions: list[int]) -> np.ndarray:
         wanted = set(positions)
         rows = []
-        bar = tqdm(total=len(positions), desc=desc, unit="view", disable=not progress)
+        bar = progress_bar(total=len(positions), desc=desc, unit="view", enabled=progress)
         for i, view in enumerate(source):
             if i in wanted:
                 rows.append(compute_one(view))

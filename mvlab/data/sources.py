@@ -106,6 +106,7 @@ class PcdViews:
 
     def __init__(self, dataset: PcdDataset, min_points: int = 3, strict: bool = False) -> None:
         self.dataset = dataset
+        self.min_points = min_points
         self.skipped_views = {}
         usable = []
         for s in dataset.samples:
@@ -140,3 +141,53 @@ class PcdViews:
         for s in self.samples:
             points, colors = s.load()
             yield ObjectView(points, colors, s.category, s.instance_id, s.view_id)
+
+
+def dataset_reference(source: RecordedViews | PcdViews) -> dict[str, str]:
+    """What a session records (metadata ``mvlab.dataset``) about the dataset it read: enough
+    for ``replayed_views`` to find it again and to notice that it changed."""
+    if isinstance(source, RecordedViews):
+        return {"kind": "recording", "path": str(source.path.resolve()), "key": source.key,
+                "sha256": file_digest(source.path)}
+    dataset = source.dataset
+    return {"kind": type(dataset).__name__, "root": str(dataset.root.resolve()),
+            "key": source.key, "frame_stride": str(getattr(dataset, "frame_stride", 1)),
+            "min_points": str(source.min_points)}
+
+
+def replayed_views(path: str | Path) -> RecordedViews | PcdViews:
+    """The views of a recording: its own labelled object clouds, or, for a session that holds
+    none, the dataset its ``mvlab.dataset`` metadata names (checked against its digest)."""
+    from mvlab.record import Recording
+    from mvlab.record.schemas import DATASET_METADATA, OBJECT_INFO_TOPIC
+
+    path = Path(path)
+    with Recording(path) as rec:
+        if OBJECT_INFO_TOPIC in rec.topics():
+            return RecordedViews(path)
+        ref = rec.metadata().get(DATASET_METADATA)
+    if ref is None:
+        raise DatasetError(f"{path}: holds no labelled object clouds (/objects/info) and names no "
+                           f"dataset ({DATASET_METADATA} metadata); nothing to replay")
+    where = ref.get("path") or ref.get("root")
+    if ref["kind"] == "recording":
+        dataset = Path(where)
+        if not dataset.is_file():
+            raise DatasetError(f"{path}: its dataset {dataset} is gone")
+        if file_digest(dataset) != ref["sha256"]:
+            raise DatasetError(f"{path}: its dataset {dataset} changed since the session was "
+                               "recorded (content digest differs)")
+        return RecordedViews(dataset, key=ref["key"])
+    from mvlab.data.restaurant import RestaurantDataset
+    from mvlab.data.washington import WashingtonDataset
+
+    if not Path(where).is_dir():
+        raise DatasetError(f"{path}: its dataset directory {where} is gone")
+    layout = {"WashingtonDataset": lambda: WashingtonDataset(
+        where, frame_stride=int(ref["frame_stride"])), "RestaurantDataset": lambda: (
+        RestaurantDataset(where))}[ref["kind"]]
+    views = PcdViews(layout(), min_points=int(ref["min_points"]))
+    if views.key != ref["key"]:
+        raise DatasetError(f"{path}: its dataset {where} changed since the session was recorded "
+                           "(files added, removed or modified)")
+    return views

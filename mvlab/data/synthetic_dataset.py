@@ -15,10 +15,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from mvlab.data.cache_lock import entry_lock
 from mvlab.data.sources import RecordedViews
+from mvlab.progress import progress_bar
 
 LOG_STEP_NS = 1_000_000  # logical time between views in the dataset recording
 
@@ -86,12 +86,13 @@ def render_dataset(settings: SyntheticDatasetSettings, cache_dir: Path, path: Pa
                            Path(cache_dir) / "objects", progress=progress)
     rng = np.random.default_rng(settings.seed)
     tmp = path.with_suffix(f".tmp{os.getpid()}")
+    tmp.unlink(missing_ok=True)  # left by a killed process that had this process id
     config = json.dumps(asdict(settings), indent=2, default=list)
     total = len(specs) * settings.views_per_instance
     count = 0
     with (Recorder(tmp, task="make_dataset", seed=settings.seed, config_yaml=config) as rec,
           Turntable(TurntableSettings(image_size=settings.image_size)) as turntable,
-          tqdm(total=total, desc="dataset views", unit="view", disable=not progress) as bar):
+          progress_bar(total=total, desc="dataset views", unit="view", enabled=progress) as bar):
         for spec in specs:
             for view in turntable.views(spec, settings.elevations_deg, settings.azimuths, rng):
                 rec.log_object(view.points, view.colors, count * LOG_STEP_NS,

@@ -46,14 +46,20 @@ def _conversion_options(parser: argparse.ArgumentParser) -> None:
 
 def add_inspect_commands(commands) -> None:
     """The rerun and view subcommands on ``mvlab-rec``'s subparsers."""
-    rerun = commands.add_parser("rerun", help="write a rerun .rrd with the task's blueprint")
+    rerun = commands.add_parser(
+        "rerun", help="write a rerun .rrd with the task's blueprint",
+        description="Convert a recording into a rerun .rrd file with the panels of its task's "
+        "blueprint; open it with: rerun OUT.rrd, or: mvlab-rec view OUT.rrd.")
     rerun.add_argument("file", type=Path)
     rerun.add_argument("-o", "--output", type=Path, required=True, help="OUT.rrd")
     rerun.add_argument("--force", action="store_true", help="replace an existing output")
     _conversion_options(rerun)
     rerun.set_defaults(run=_rerun)
 
-    view = commands.add_parser("view", help="open a recording (.mcap or .rrd) in rerun's viewer")
+    view = commands.add_parser(
+        "view", help="open a recording (.mcap or .rrd) in rerun's viewer",
+        description="Open a recording in rerun's native viewer (needs a display), or with --web "
+        "serve rerun's web viewer on localhost and print the address to open.")
     view.add_argument("file", type=Path)
     view.add_argument("--web", action="store_true",
                       help="serve rerun's web viewer on localhost and print its URL")

@@ -69,21 +69,34 @@ def _recover(args: argparse.Namespace) -> str:
 def build_parser(add_commands: Callable[[Any], None] | None = None) -> argparse.ArgumentParser:
     """Argument parser with the info / export / recover subcommands; ``add_commands(subparsers)``
     adds those of higher layers (``mvlab-rec`` is ``mvlab.inspect.cli``: rerun, view)."""
-    parser = argparse.ArgumentParser(prog="mvlab-rec", description=__doc__)
-    commands = parser.add_subparsers(dest="command", required=True)
+    parser = argparse.ArgumentParser(
+        prog="mvlab-rec", description="Inspect, export, repair and convert mvlab recordings "
+        "(MCAP files: session.mcap of a run, dataset and grasp-data recordings).",
+        epilog="mvlab-rec COMMAND --help describes one command and its options.")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    info = commands.add_parser("info", help="topics, schemas, counts, time range, metadata")
+    info = commands.add_parser(
+        "info", help="topics, schemas, counts, time range, metadata",
+        description="Print a recording's topics with their schemas and message counts, its "
+        "time range, metadata (mvlab.session: task, seed, versions) and attachments.")
     info.add_argument("file", type=Path)
     info.set_defaults(run=_info)
 
-    export = commands.add_parser("export", help="a JSON topic as a CSV or Parquet table")
+    export = commands.add_parser(
+        "export", help="a JSON topic as a CSV or Parquet table",
+        description="Write the events of one JSON topic (e.g. /interaction) as a table, one row "
+        "per message, nested fields flattened with dots, plus log_time; the output's suffix "
+        "(.csv or .parquet) picks the format.")
     export.add_argument("file", type=Path)
     export.add_argument("--topic", required=True, help="JSON topic, e.g. /interaction")
     export.add_argument("-o", "--output", type=Path, required=True, help="OUT.csv or OUT.parquet")
     export.add_argument("--force", action="store_true", help="replace an existing output")
     export.set_defaults(run=_export)
 
-    rec = commands.add_parser("recover", help="rewrite a truncated recording as a valid file")
+    rec = commands.add_parser(
+        "recover", help="rewrite a truncated recording as a valid file",
+        description="Copy every message, metadata record and attachment that can be read from "
+        "a truncated or unfinished recording (a killed run) into a new, valid file.")
     rec.add_argument("input", type=Path)
     rec.add_argument("output", type=Path)
     rec.add_argument("--force", action="store_true", help="replace an existing output")

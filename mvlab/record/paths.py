@@ -20,7 +20,8 @@ def check_output(source: Path, output: Path, overwrite: bool) -> None:
 
 @contextmanager
 def atomic_output(output: Path) -> Iterator[Path]:
-    """A temporary path beside ``output`` that replaces it only if the block succeeds."""
+    """A temporary path beside ``output`` that replaces it only if the block succeeds; the
+    output gets the mode of any new file under the user's umask (mkstemp's are 0600)."""
     output.parent.mkdir(parents=True, exist_ok=True)
     descriptor, name = tempfile.mkstemp(
         prefix=f".{output.name}.", suffix=".part", dir=output.parent
@@ -29,6 +30,14 @@ def atomic_output(output: Path) -> Iterator[Path]:
     partial = Path(name)
     try:
         yield partial
+        os.chmod(partial, 0o666 & ~_umask())
         os.replace(partial, output)
     finally:
         partial.unlink(missing_ok=True)
+
+
+def _umask() -> int:
+    """The process's umask (reading it means setting it, so it is set straight back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask

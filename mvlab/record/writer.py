@@ -101,7 +101,11 @@ class Recorder:
             raise ValueError(f"config_yaml must be the resolved config as a YAML string for {path}")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._stream = open(self.path, "wb")
+        try:  # exclusive create: two processes can never write one file
+            self._stream = open(self.path, "xb")
+        except FileExistsError:
+            raise FileExistsError(f"{self.path}: a recording already exists there; the recorder "
+                                  "never overwrites one (two runs in one directory?)") from None
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(library=f"mvlab/{mvlab.__version__} {LIBRARY_IDENTIFIER}")
         self._writer.add_metadata(SESSION_METADATA, session_metadata(task, seed))
@@ -267,6 +271,14 @@ class Recorder:
         )
         if schema_name == "mvlab.Episode" and value["event"] in _BOUNDARY_EVENTS:
             self.boundary()
+
+    def log_metadata(self, name: str, values: dict[str, str]) -> None:
+        """Add an MCAP metadata record ``name`` of string keys and values."""
+        record = {str(key): str(value) for key, value in values.items()}
+        with self._lock:
+            self._check_open()
+            self._writer.add_metadata(name, record)
+            self._dirty = True
 
     def boundary(self) -> None:
         """Flush now (episode / experiment boundary): everything logged so far reaches the file."""

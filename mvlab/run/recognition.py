@@ -24,12 +24,12 @@ def synthetic_settings(cfg: DictConfig):
 
 def view_source(cfg: DictConfig, ctx: RunContext):
     """The dataset's views: a replayed recording (source=replay), else ``dataset_source``."""
-    from mvlab.data.sources import RecordedViews
+    from mvlab.data.sources import replayed_views
 
     if cfg.source.kind.value == "replay":
         if not cfg.source.path:
             raise ValueError("source=replay needs source.path=<recording.mcap>")
-        return RecordedViews(cfg.source.path)
+        return replayed_views(cfg.source.path)
     return dataset_source(cfg, ctx)
 
 
@@ -151,9 +151,12 @@ def agent_factory(cfg: DictConfig):
 def features_of(cfg: DictConfig, ctx: RunContext):
     """(source, pipeline, (N, d) features) with the feature cache under ``cache_dir``."""
     from mvlab.data.features import dataset_features
+    from mvlab.data.sources import dataset_reference
     from mvlab.models.feature_cache import FeatureCache
+    from mvlab.record.schemas import DATASET_METADATA
 
     source = view_source(cfg, ctx)
+    ctx.recorder.log_metadata(DATASET_METADATA, dataset_reference(source))
     pipeline = pipeline_of(cfg)
     features = dataset_features(source, pipeline, FeatureCache(ctx.cache_dir / "features"))
     return source, pipeline, features

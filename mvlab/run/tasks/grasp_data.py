@@ -21,8 +21,8 @@ from dataclasses import asdict
 from pathlib import Path
 
 from omegaconf import DictConfig
-from tqdm import tqdm
 
+from mvlab.progress import progress_bar
 from mvlab.run.context import RunContext
 from mvlab.run.objects import resolve_object_set
 from mvlab.run.recognition import projection_of, viewpoint_setup_of
@@ -84,7 +84,7 @@ def training_objects(cfg: DictConfig, ctx: RunContext) -> list:
 
 
 def write_shard(path: Path, episodes: range, objects: list, settings, seed: int,
-                config_text: str, bar: tqdm) -> None:
+                config_text: str, bar) -> None:
     """Label ``episodes`` into the shard recording ``path``, which appears when complete."""
     from mvlab.episodes.grasp_labelling import attempt_event, label_episode
     from mvlab.grasp.dataset import ShardWriter
@@ -156,8 +156,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     per_kind: dict[str, dict[str, int]] = {}
     written: dict[str, dict[str, int]] = {}
     rec = ctx.recorder
-    with tqdm(total=len(todo) * n, desc="grasp episodes", unit="episode",
-              disable=not task.progress) as bar:
+    with progress_bar(total=len(todo) * n, desc="grasp episodes", unit="episode",
+                      enabled=task.progress) as bar:
         for i in shards:
             path = shard_path(directory, i)
             cached = i not in todo

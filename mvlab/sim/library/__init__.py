@@ -9,8 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tqdm import tqdm
-
+from mvlab.progress import progress_bar
 from mvlab.sim.library.build import (
     DEFAULT_CACHE_DIR,
     LIBRARY_VERSION,
@@ -48,7 +47,8 @@ def object_library(categories: int | list[str], instances_per_category: int, see
         raise ValueError(f"instances_per_category must be >= 1, got {instances_per_category}")
     jobs = [(c, i) for c in names for i in range(instances_per_category)]
     return [build_instance(c, i, seed, cache_dir, collision)
-            for c, i in tqdm(jobs, desc="object library", unit="obj", disable=not progress)]
+            for c, i in progress_bar(jobs, desc="object library", unit="object",
+                                     enabled=progress)]
 
 
 __all__ = ["CATEGORIES", "LIBRARY_VERSION", "ObjectModel", "ObjectSpec", "Part",
