@@ -58,8 +58,6 @@ Every recording starts with a metadata record ``mvlab.session`` (keys in ``SESSI
 mvlab_version, git_commit, task, seed, start_time, python_version, torch_version; all strings)
 and holds the fully resolved run configuration as the attachment ``config.yaml``. A run that
 read a recognition dataset also holds the metadata record ``mvlab.dataset`` (``DATASET_METADATA``):
-where that dataset is and its content digest, so replaying the session finds it again. A run that
-read a recognition dataset also holds the metadata record ``mvlab.dataset`` (``DATASET_METADATA``):
 where that dataset is and its content digest, so replaying the session finds it again.
 """
 
@@ -83,7 +81,6 @@ SESSION_KEYS = (
 )
 CONFIG_ATTACHMENT = "config.yaml"
 CONFIG_MEDIA_TYPE = "application/yaml"
-DATASET_METADATA = "mvlab.dataset"
 DATASET_METADATA = "mvlab.dataset"
 
 PROTOBUF = "protobuf"
