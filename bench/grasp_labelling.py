@@ -1,6 +1,6 @@
 """Grasp labelling: throughput and the analytic score's precision against lift tests, per depth.
 
-    .venv/bin/python bench/grasp_labelling.py --episodes 6 --depths 0 0.01 0.02 0.03 0.04
+    .venv/bin/python bench/grasp_labelling.py --episodes 8 --depths 0.01 0.02 0.03 0.0 --executed 12
 
 Isolated scenes of the training object sets (synthetic library + random_urdfs), every label of
 ``mvlab.episodes.grasp_labelling``; per depth it prints views, valid candidates and recorded
@@ -11,6 +11,7 @@ of the score at a few thresholds and the executed attempts per second.
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -23,12 +24,14 @@ from mvlab.run.objects import resolve_object_set
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=6)
-    parser.add_argument("--depths", type=float, nargs="+", default=[0.0, 0.02, 0.04])
+    parser.add_argument("--episodes", type=int, default=3)
+    parser.add_argument("--depths", type=float, nargs="+", default=[0.03])
     parser.add_argument("--executed", type=int, default=8)
     parser.add_argument("--kind", default="isolated")
     parser.add_argument("--cache", default="recordings/cache")
+    parser.add_argument("--json", type=Path, help="also write the results here")
     args = parser.parse_args()
+    results = []
     cache = Path(args.cache)
     objects = resolve_object_set("synthetic", cache_dir=cache, seed=0) + \
         resolve_object_set("random_urdfs", cache_dir=cache, seed=0)
@@ -61,6 +64,14 @@ def main() -> None:
             if above.any():
                 line.append(f"prec@{threshold} {success[above].mean():.3f} (n={above.sum()})")
         print("; ".join(line), flush=True)
+        results.append({
+            "grasp_depth_m": depth, "views": views, "lift_tests": int(len(success)),
+            "seconds": seconds, "lift_tests_per_s": len(success) / seconds,
+            "valid_success_rate": float(success[valid].mean()) if valid.any() else None,
+            "invalid_success_rate": float(success[~valid].mean()) if (~valid).any() else None})
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2))
 
 
 if __name__ == "__main__":

@@ -58,3 +58,21 @@ def test_success_rate_counts_missing_predictions_as_failures() -> None:
     assert rate == pytest.approx(0.5)
     with pytest.raises(ValueError, match="one per view"):
         success_rate([None], [truth, truth])
+
+
+def test_jaw_is_half_the_width_and_a_2px_offset_passes_where_the_strict_jaw_fails() -> None:
+    # jaw = w / 2 = 10 px for w = 20; shifted 2 px across: overlap 20 x 8, union 2*200 - 160.
+    truth = Grasp2D(30.0, 30.0, 0.0, 20.0)
+    shifted = Grasp2D(30.0, 32.0, 0.0, 20.0)
+    assert rectangle_iou(truth, shifted) == pytest.approx(160.0 / 240.0)
+    # A fixed 3 px jaw leaves 3 x 20 rectangles overlapping 1 x 20: IoU 20 / 100 < 25 %.
+    assert rectangle_iou(truth, shifted, jaw_px=3.0) == pytest.approx(20.0 / 100.0)
+    assert grasp_matches(shifted, [truth]) and not grasp_matches(shifted, [truth], jaw_px=3.0)
+
+
+def test_any_of_several_truths_matches() -> None:
+    truths = [Grasp2D(10.0, 10.0, 0.0, 12.0), Grasp2D(40.0, 40.0, np.pi / 2, 16.0)]
+    hit_second = Grasp2D(40.0, 41.0, np.deg2rad(80), 16.0)
+    assert grasp_matches(hit_second, truths) and not grasp_matches(hit_second, truths[:1])
+    miss = Grasp2D(25.0, 25.0, 0.0, 12.0)  # between the two: overlaps neither
+    assert success_rate([hit_second, miss], [truths, truths]) == pytest.approx(0.5)

@@ -1,14 +1,22 @@
-"""Training loop on synthetic blob views: losses fall, split and results follow the seed."""
+"""Training loop on synthetic blob views: losses fall, losses are masked, an easy box set is
+learnt, split and results follow the seed."""
 
 import numpy as np
 import pytest
 import torch
 
 from mvlab.grasp.inference import predict_grasp_maps, predict_grasps
+from mvlab.grasp.maps import draw_grasp_maps
 from mvlab.grasp.representation import Grasp2D
 from mvlab.grasp.samples import GraspSample, synthetic_blob_samples
-from mvlab.grasp.training import TrainingSettings, split_indices, train_grasp_net
-from mvlab.models.grasp_net import GraspNetConfig, build_grasp_net
+from mvlab.grasp.training import (
+    TrainingSettings,
+    grasp_loss,
+    split_indices,
+    train_grasp_net,
+    validate,
+)
+from mvlab.models.grasp_net import GraspNetConfig, GraspNetOutput, build_grasp_net
 
 torch.set_num_threads(2)
 
@@ -58,3 +66,56 @@ def test_mixed_view_shapes_are_rejected() -> None:
     ]
     with pytest.raises(ValueError, match="one shape"):
         train_grasp_net(build_grasp_net(), samples, TrainingSettings(epochs=1, progress=False))
+
+
+def _output(maps: np.ndarray) -> GraspNetOutput:
+    """A network output whose maps are the given (N, 4, H, W) and whose reconstruction is 0."""
+    t = torch.from_numpy(maps.astype(np.float32))
+    return GraspNetOutput(torch.zeros_like(t[:, :1]), t[:, 0:1], t[:, 1:2], t[:, 2:3], t[:, 3:4])
+
+
+def test_width_and_angle_errors_off_the_positive_pixels_change_nothing() -> None:
+    targets = draw_grasp_maps([Grasp2D(16.0, 16.0, 0.3, 12.0)], (32, 32), 24.0).stack()[None]
+    depth = torch.zeros(1, 1, 32, 32)
+    exact = grasp_loss(_output(targets), torch.from_numpy(targets), depth, 0.0).item()
+    assert exact == pytest.approx(0.0, abs=1e-7)
+    background = targets.copy()
+    background[0, 1:, 0, 0] = [-1.0, 1.0, 0.9]  # angle and width on an empty pixel
+    assert targets[0, 0, 0, 0] == 0
+    assert grasp_loss(_output(background), torch.from_numpy(targets), depth, 0.0).item() == \
+        pytest.approx(exact, abs=1e-7)
+    on_grasp = targets.copy()
+    on_grasp[0, 3, 16, 16] = 0.9  # a width error where the grasp is: penalised
+    assert grasp_loss(_output(on_grasp), torch.from_numpy(targets), depth, 0.0).item() > 1e-3
+
+
+def _box_views(count: int, rng: np.random.Generator) -> list[GraspSample]:
+    """32 x 32 top views of boxes (8-12 px wide, 16-22 px long, any orientation), each with
+    positives across the short side along the centre line."""
+    rows, cols = np.mgrid[0:32, 0:32].astype(float)
+    samples = []
+    for _ in range(count):
+        short, long_ = rng.uniform(8, 12), rng.uniform(16, 22)
+        theta = rng.uniform(-np.pi / 2, np.pi / 2)
+        cu, cv = 15.5 + rng.uniform(-2, 2, size=2)
+        along = (cols - cu) * np.cos(theta) + (rows - cv) * np.sin(theta)
+        across = -(cols - cu) * np.sin(theta) + (rows - cv) * np.cos(theta)
+        depth = np.where((np.abs(along) <= long_ / 2) & (np.abs(across) <= short / 2), 0.6, 0.0)
+        angle = float(np.mod(theta + np.pi, np.pi) - np.pi / 2)  # closing across the long axis
+        grasps = [Grasp2D(cu + t * np.cos(theta), cv + t * np.sin(theta), angle, short + 4)
+                  for t in np.linspace(-long_ / 3, long_ / 3, 5)]
+        samples.append(GraspSample(depth.astype(np.float32), grasps))
+    return samples
+
+
+def test_training_fits_an_easy_box_set_on_held_in_views() -> None:
+    samples = _box_views(48, np.random.default_rng(0))
+    model = build_grasp_net(GraspNetConfig(max_width_px=24.0), seed=0)
+    settings = TrainingSettings(epochs=40, seed=0, progress=False, augment=None,
+                                reconstruction_weight=0.0, learning_rate=3e-3)
+    before = validate(model, samples, settings)[1]
+    metrics = train_grasp_net(model, samples, settings)
+    held_in = validate(model, samples, settings)
+    assert held_in[1] >= 0.8 > before  # jaw = width / 2 against any positive of the view
+    assert 0 <= metrics["best_epoch"] < 40
+    assert metrics["val_success_rate"][metrics["best_epoch"]] == max(metrics["val_success_rate"])

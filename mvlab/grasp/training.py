@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 from torch.nn import functional as F
+from tqdm import tqdm
 
 from mvlab.grasp.augment import AugmentSettings, random_augmentation
 from mvlab.grasp.decode import DecodeSettings, decode_grasps
@@ -27,7 +28,6 @@ from mvlab.grasp.metrics import success_rate
 from mvlab.grasp.representation import Grasp2D
 from mvlab.grasp.samples import GraspSample
 from mvlab.models.grasp_net import GraspNet, GraspNetOutput
-from mvlab.progress import progress_bar
 
 HUBER_DELTA = 1.0
 
@@ -110,10 +110,10 @@ def _batch_tensors(
     return depth, torch.from_numpy(maps)
 
 
-def _validate(
+def validate(
     model: GraspNet, samples: Sequence[GraspSample], settings: TrainingSettings
 ) -> tuple[float, float, float]:
-    """Validation loss and top-1 success rates (jaw = width / 2, and the strict fixed jaw)."""
+    """Loss and top-1 success rates (jaw = width / 2, and the strict fixed jaw) of ``samples``."""
     max_width = model.config.max_width_px
     truths = [s.grasps for s in samples]
     depth, targets = _batch_tensors([s.depth for s in samples], truths, max_width, settings.jaw_px)
@@ -155,8 +155,7 @@ def train_grasp_net(
     val_rates: list[float] = []
     strict_rates: list[float] = []
     best_epoch, best_state = -1, None
-    epochs = progress_bar(range(settings.epochs), desc="grasp-net", unit="epoch",
-                          enabled=settings.progress)
+    epochs = tqdm(range(settings.epochs), desc="grasp-net", disable=not settings.progress)
     for _ in epochs:
         model.train()
         order = train_idx[torch.randperm(len(train_idx), generator=shuffle).numpy()]
@@ -180,7 +179,7 @@ def train_grasp_net(
             loss.backward()
             optimiser.step()
             total += loss.item() * len(batch)
-        val_loss, val_rate, strict_rate = _validate(model, val_samples, settings)
+        val_loss, val_rate, strict_rate = validate(model, val_samples, settings)
         train_losses.append(total / len(order))
         val_losses.append(val_loss)
         val_rates.append(val_rate)
