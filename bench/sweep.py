@@ -1,0 +1,105 @@
+"""One sweep of short CPU-bound open-ended jobs: serial vs joblib (2 workers) vs a Ray cluster.
+
+Each job renders its own small synthetic dataset (``dataset.seed`` = job number, so no two jobs
+share a cache entry), describes it with the GOOD descriptor and runs the open-ended protocol;
+every launcher starts from an empty cache of its own, so all do the same work. The Ray cluster
+is started on 127.0.0.1 before its sweep is timed (a warm cluster; its start is reported apart).
+
+wall_s is the whole ``mvlab -m`` command; job_s each job's time inside its worker (from its
+``.hydra/`` files, written as the job starts, to its ``summary.json``); overhead_per_job_s =
+(wall_s x workers - sum of job_s) / jobs, the worker time a job costs besides its own work
+(process and worker start, imports, composing, scheduling, collecting). Timings are noisy on a
+machine whose cores other work shares: load averages before and after are recorded.
+
+    .venv/bin/python bench/sweep.py --json recordings/bench/sweep.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from mvlab.run.ray_cluster import local_ray_cluster
+
+JOB = ["task=open_ended", "task.representation=good", "views=orthographic", "experiments=2",
+       "dataset.categories=6", "dataset.instances_per_category=2",
+       "dataset.views_per_instance=12", "dataset.elevations_deg=[30]", "torch_threads=1"]
+
+
+def sweep(name: str, jobs: int, work: Path, launcher: list[str],
+          env: dict[str, str] | None = None) -> dict:
+    """Run the sweep through ``launcher`` overrides; its wall time and per-job times."""
+    sweep_dir = work / name
+    command = [sys.executable, "-m", "mvlab.run.app", "-m", *JOB,
+               f"dataset.seed={','.join(map(str, range(jobs)))}", f"cache_dir={work}/cache-{name}",
+               f"hydra.sweep.dir={sweep_dir}", *launcher]
+    start = time.perf_counter()
+    result = subprocess.run(command, cwd=work, capture_output=True, text=True,
+                            env={**os.environ, **(env or {})})
+    wall = time.perf_counter() - start
+    if result.returncode != 0:
+        raise SystemExit(f"{name} sweep failed:\n{result.stderr[-3000:]}")
+    job_s = []
+    for i in range(jobs):
+        job_dir = sweep_dir / str(i)
+        summary = json.loads((job_dir / "summary.json").read_text())
+        if summary["status"] != "ok":
+            raise SystemExit(f"{name} job {i}: {summary.get('error')}")
+        started = (job_dir / ".hydra" / "config.yaml").stat().st_mtime
+        job_s.append((job_dir / "summary.json").stat().st_mtime - started)
+    return {"wall_s": wall, "job_s": job_s, "job_s_mean": sum(job_s) / jobs}
+
+
+def with_overhead(row: dict, workers: int, jobs: int, serial_wall: float) -> dict:
+    row.update(workers=workers, speedup=serial_wall / row["wall_s"],
+               overhead_per_job_s=(row["wall_s"] * workers - sum(row["job_s"])) / jobs)
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--jobs", type=int, default=8)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+
+    load_before = os.getloadavg()
+    with tempfile.TemporaryDirectory(prefix="mvlab-bench-sweep-") as tmp:
+        work = Path(tmp)
+        rows = {"serial": sweep("serial", args.jobs, work, [])}
+        rows["joblib"] = sweep("joblib", args.jobs, work, [
+            "hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.workers}"])
+        start = time.perf_counter()
+        with local_ray_cluster(cwd=work, num_cpus=args.workers) as env:
+            cluster_start_s = time.perf_counter() - start
+            rows["ray"] = sweep("ray", args.jobs, work, [
+                "hydra/launcher=ray", f"hydra.launcher.ray.init.address={env['RAY_ADDRESS']}"],
+                env=env)
+        rows["ray"]["cluster_start_s"] = cluster_start_s
+    serial_wall = rows["serial"]["wall_s"]
+    for name, row in rows.items():
+        with_overhead(row, 1 if name == "serial" else args.workers, args.jobs, serial_wall)
+
+    print(f"{args.jobs} jobs ({os.cpu_count()} CPUs, load {load_before[0]:.1f} -> "
+          f"{os.getloadavg()[0]:.1f})")
+    print(f"{'launcher':8} {'workers':>7} {'wall s':>7} {'job s':>6} {'speedup':>7} "
+          f"{'overhead s/job':>14}")
+    for name, row in rows.items():
+        print(f"{name:8} {row['workers']:7d} {row['wall_s']:7.1f} {row['job_s_mean']:6.2f} "
+              f"{row['speedup']:7.2f} {row['overhead_per_job_s']:14.2f}")
+    print(f"ray cluster start (not in its wall time): {rows['ray']['cluster_start_s']:.1f} s")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({
+            "jobs": args.jobs, "cpus": os.cpu_count(), "load_before": load_before,
+            "load_after": os.getloadavg(), "job": JOB, **rows}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
