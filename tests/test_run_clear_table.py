@@ -54,3 +54,30 @@ def test_clear_table_session_replays_and_reproduces(tmp_path):
     assert decisions(tmp_path / "replay" / "session.mcap") == decisions(session)
     strip = [{k: v for k, v in r.items() if k != "wall_s"} for r in live["rounds"]]
     assert [{k: v for k, v in r.items() if k != "wall_s"} for r in replay["rounds"]] == strip
+
+
+def test_urdf_folder_set_is_taught_with_turntable_views_of_its_own_objects(tmp_path):
+    import shutil
+
+    import numpy as np
+    import pybullet_data
+    import pytest
+    from omegaconf import OmegaConf
+
+    from mvlab.run.tasks.clear_table import turntable_teach_views, urdf_objects
+
+    for name, i in (("mug", 0), ("duck", 1)):
+        shutil.copytree(Path(pybullet_data.getDataPath()) / "random_urdfs" / f"{i:03d}",
+                        tmp_path / "set" / name)
+    cfg = OmegaConf.create({"task": {"objects": 2, "categories": 2,
+                                     "object_set": str(tmp_path / "set")},
+                            "cache_dir": str(tmp_path / "cache"), "seed": 0})
+    rng = np.random.default_rng(0)
+    specs = urdf_objects(cfg, rng)
+    assert sorted(s.category for s in specs) == ["duck", "mug"]
+    views = turntable_teach_views(specs, 2, rng)
+    assert [v.category for v in views] == ["duck", "duck", "mug", "mug"]
+    assert all(len(v.points) > 50 and len(v.colors) == len(v.points) for v in views)
+    cfg.task.objects = 3
+    with pytest.raises(ValueError, match="one object per category"):
+        urdf_objects(cfg, rng)

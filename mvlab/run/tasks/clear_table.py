@@ -186,9 +186,14 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     summary.update(ask_below=settings.ask_below, method=settings.method,
                    source=cfg.source.kind.value, representation=pipeline.settings["encoder"])
     recording = ctx.run_dir / "session.mcap"
+    total = summary["total"]
     print("\n".join(stories))
-    print(f"view it: mvlab-rec rerun {recording} -o {recording.with_suffix('.rrd')} && "
-          f"rerun {recording.with_suffix('.rrd')}")
+    print(f"{t.rounds} round(s): {total['cleared']} of {total['placed']} objects cleared, "
+          f"{total['sorted']} sorted into their category's basket, "
+          f"{total['successes']}/{total['attempts']} grasps succeeded, "
+          f"{total['questions']} questions, {total['corrections']} corrections")
+    rrd = recording.with_suffix(".rrd")
+    print(f"view it: mvlab-rec rerun {recording} -o {rrd} && rerun {rrd}")
     return summary
 
 
