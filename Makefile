@@ -15,8 +15,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev,cluster]'
 	touch $(STAMP)
 
-# The default task (open_ended) as a quick session: 10 categories, one experiment.
-RUN_ARGS ?= dataset.categories=10 experiments=1
+# The default task (clear_table) as a short session: one round, 5 objects of 5 categories drawn
+# from the first 10 of the library (a small turntable dataset to teach from). The quick
+# open-ended session: make run RUN_ARGS="task=open_ended dataset.categories=10 experiments=1"
+RUN_ARGS ?= task=clear_table dataset.categories=10
 
 run: $(STAMP)
 	$(BIN)/mvlab $(RUN_ARGS)
