@@ -1,6 +1,7 @@
 # Each job of a sweep is a Ray task (needs the cluster extra: pip install -e '.[cluster]').
-# address: null starts a Ray instance inside this process; "auto" or host:port joins a
-# running cluster (`ray start --head` on one machine, `ray start --address=...` on the others).
+# address: host:port (or "auto") joins a running cluster (`ray start --head` on one machine,
+# `ray start --address=...` on the others); null joins RAY_ADDRESS or the cluster last started
+# on this machine, else starts a Ray instance inside this process.
 # Run directories, caches and the grasp checkpoint must be on storage every node sees.
 ray:
   init:
