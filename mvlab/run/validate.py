@@ -198,10 +198,17 @@ def check_scene_capture(cfg: DictConfig) -> None:
     at_least(cfg, "task.episodes", 1)
 
 
+def check_make_dataset(cfg: DictConfig) -> None:
+    if cfg.dataset.name != "synthetic":
+        raise SettingsError("dataset", cfg.dataset.name, "task=make_dataset renders "
+                            "dataset=synthetic; a real dataset is read from dataset.root as it is")
+    check_synthetic_dataset(cfg)
+
+
 TASK_CHECKS: dict[str, Callable[[DictConfig], None]] = {
     "open_ended": check_open_ended,
     "offline_cv": check_offline_cv,
-    "make_dataset": check_synthetic_dataset,
+    "make_dataset": check_make_dataset,
     "scene_capture": check_scene_capture,
 }
 """Checks of the tasks shipped here; a task module may add its own ``validate(cfg)``."""
