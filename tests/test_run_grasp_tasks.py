@@ -18,7 +18,8 @@ from mvlab.run.config import register_configs
 TINY = ["task=grasp_data", "task.object_sets=[random_urdfs]", "task.scene_weights.packed=0",
         "task.scene_weights.pile=0", "task.shards=2", "task.episodes_per_shard=2",
         "task.pixel_step=3", "task.angles=4", "task.executed_valid=2",
-        "task.executed_invalid=1", "task.progress=false", "seed=3"]
+        "task.executed_invalid=1", "task.progress=false", "seed=3",
+        "views=orthographic"]  # the grasp views the shipped network was labelled on
 ATTEMPT_FIELDS = {"episode", "attempt", "object_id", "category", "method", "view", "pose",
                   "width_m", "quality", "outcome", "reason", "u", "v", "angle_rad", "width_px",
                   "jaw_px", "pixel_size_m", "stroke_m"}
