@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.mvlab-installed
 
-.PHONY: run test bench lint clean-venv grasp-model recognition-table grasp-table paper
+.PHONY: run test bench lint clean-venv grasp-model recognition-table grasp-table paper report
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "mvlab needs Python >= 3.11, found " + sys.version'
@@ -137,6 +137,14 @@ paper: $(STAMP)
 	$(BIN)/python -m analysis.open_ended_table $(PAPER)/recognition -o $(PAPER)/open_ended.md
 	$(BIN)/python -m analysis.offline_table $(PAPER)/recognition -o $(PAPER)/offline.md
 	$(BIN)/python -m analysis.grasp_table $(PAPER)/grasp -o $(PAPER)/grasp.md
+
+# The README's results blocks (<!-- report:NAME --> ... <!-- /report:NAME -->) and the figures in
+# docs/figures/ (each < 200 KB), rebuilt from the recordings of recognition-table and grasp-table
+# (REPORT_ROOTS=recordings/paper for those of `make paper`); the whole report: docs/figures/report.md
+REPORT_ROOTS ?= $(wildcard $(TABLE) $(GRASP_TABLE))
+report: $(STAMP)
+	$(BIN)/python -m analysis.report $(or $(REPORT_ROOTS),$(TABLE)) -o docs/figures \
+		--readme README.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

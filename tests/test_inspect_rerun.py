@@ -14,12 +14,21 @@ from mvlab.inspect.rerun import FrameTree, recording_id, write_rrd
 from mvlab.record import Recorder, Recording
 
 K = np.array([[50.0, 0.0, 8.0], [0.0, 50.0, 6.0], [0.0, 0.0, 1.0]])
+CLEAR_TABLE_CONFIG = """task:
+  name: clear_table
+views:
+  setup: orthographic
+  recognition_resolution: 16
+  grasp_resolution: 16
+  grasp_side_m: 0.45
+  hole_radius: 0
+"""
 
 
 def session(path, rng) -> None:
     T = np.eye(4)
     T[:3, 3] = (0.0, -0.5, 0.7)
-    with Recorder(path, task="clear_table", seed=2, config_yaml="scenario: clear_table\n") as rec:
+    with Recorder(path, task="clear_table", seed=2, config_yaml=CLEAR_TABLE_CONFIG) as rec:
         rec.log_event(
             "SceneSpec",
             {
@@ -46,7 +55,8 @@ def session(path, rng) -> None:
         for index, category in enumerate(["mug", "bowl"]):
             points = rng.normal(size=(20, 3)).astype(np.float32)
             colors = rng.integers(0, 256, (20, 3), dtype=np.uint8)
-            rec.log_object(points, colors, 40_000_000, object_id=f"o{index}", category=category)
+            rec.log_object(points, colors, 40_000_000, object_id=f"o{index}", category=category,
+                           view_id=f"v{index + 1}")
         rec.log_event(
             "Interaction",
             {
@@ -121,6 +131,8 @@ def test_rrd_holds_expected_entities(tmp_path, rng):
         "/scene": "TextDocument:text",
         "/session": "TextDocument:text",
         "/config": "TextDocument:text",
+        "/views/rgb": "EncodedImage:blob",  # the ask's object, from the session's own clouds
+        "/views/depth": "EncodedImage:blob",
     }
     for entity, column in expected.items():
         assert column in entities.get(entity, set()), f"{entity} lacks {column}"
@@ -343,3 +355,13 @@ def test_open_ended_session_shows_the_views_of_each_ask(tmp_path):
     assert main(["rerun", str(path), "-o", str(tmp_path / "x.rrd"), "--views-source",
                  str(tmp_path / "none.mcap")]) == 1
     assert not (tmp_path / "x.rrd").exists()
+
+
+def test_view_without_a_display_asks_for_the_web_viewer(tmp_path, rng, monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    session(tmp_path / "s.mcap", rng)
+    assert main(["view", str(tmp_path / "s.mcap")]) == 1
+    assert "use --web" in capsys.readouterr().err
+    assert main(["view", str(tmp_path / "missing.mcap"), "--web"]) == 1
+    assert "no recording at" in capsys.readouterr().err

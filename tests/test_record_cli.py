@@ -128,3 +128,17 @@ def test_help_has_no_markup_and_describes_every_command():
     for name, sub in commands.choices.items():
         assert sub.description and "`" not in sub.format_help(), name
         assert f"    {name} " in text  # listed with its one-line help
+
+
+def test_console_script_adds_the_inspect_subcommands_above_record(recording, capsys):
+    from importlib.metadata import entry_points
+
+    from mvlab.inspect.cli import main as mvlab_rec
+    from mvlab.record.cli import build_parser
+
+    (script,) = [e for e in entry_points(group="console_scripts") if e.name == "mvlab-rec"]
+    assert script.value == "mvlab.inspect.cli:main"
+    assert mvlab_rec(["info", str(recording)]) == 0
+    assert "/grasp/attempt" in capsys.readouterr().out
+    with pytest.raises(SystemExit):  # record's own parser knows nothing of rerun
+        build_parser().parse_args(["rerun", str(recording), "-o", "x.rrd"])

@@ -2,11 +2,12 @@
 
 An open-ended recording names its views by ``view_id`` only; the clouds live in the view source
 the run read (its experiment start events carry ``views_source``, the recording of labelled
-object clouds: the synthetic dataset or a replayed session). At conversion the asked objects'
-clouds are read from there and projected again with the run's recorded ``views`` settings, which
-gives the same recognition views the encoders saw (projection is deterministic). Each ask gets
-two mosaics, one tile per view: the RGB views and the normalised depth views (grey, nearer
-brighter).
+object clouds: the synthetic dataset or a replayed session); a clear_table session records the
+asked objects' clouds itself (``/objects/info`` view_id = the ask's view_id). At conversion
+the asked objects' clouds are read from there and projected again with the run's recorded
+``views`` settings, which gives the same recognition views the encoders saw (projection is
+deterministic). Each ask gets two mosaics, one tile per view: the RGB views and the normalised
+depth views (grey, nearer brighter).
 """
 
 from __future__ import annotations
@@ -23,7 +24,10 @@ from mvlab.views import ProjectionSettings, ViewpointSetup, object_views, viewpo
 
 def setup_and_projection(config: dict) -> tuple[ViewpointSetup, ProjectionSettings]:
     """The viewpoint setup and projection settings of a run's recorded ``views`` config."""
-    v = config["views"]
+    v = config.get("views") if isinstance(config, dict) else None
+    if not isinstance(v, dict):
+        raise ValueError("recorded config has no views settings, so the asked views cannot be "
+                         "rendered; pass --no-views")
     params = {"orthographic": {},
               "orbit": {"azimuths": v.get("azimuths"), "elevation_deg": v.get("elevation_deg")},
               "sphere": {"azimuths": v.get("azimuths"), "elevations": v.get("elevations")}}

@@ -248,6 +248,8 @@ def _log_asked_views(stream: rr.RecordingStream, rec: Recording, config: str | N
     if not asks:
         return False
     source = source or asked_views.recorded_views_source(rec)
+    if source is None and OBJECT_INFO_TOPIC in rec.topics():
+        source = rec.path  # clear_table: the asked objects' clouds are in the session itself
     if source is None:
         _log.warning("%s: no views at the asks: its experiments name no views_source (a PCD "
                      "dataset, or recorded before it existed); pass --views-source FILE.mcap",
