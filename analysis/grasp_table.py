@@ -2,8 +2,9 @@
 
     .venv/bin/python -m analysis.grasp_table recordings/grasp_table [-o grasp.md]
 
-One row per method, scenario, object set and network (the checkpoint digest the run's
-summary.json names): success rate (#success / #attempts,
+One row per method, scenario, object set, network (the checkpoint digest the run's
+summary.json names) and viewpoint setup (task.grasp_views; for ours and ours_random, the
+methods it changes): success rate (#success / #attempts,
 Wilson 95% interval), first-attempt success, lifted rate (VGN's rule), objects removed /
 placed, rounds cleared and ms per decision, all recomputed from each run's /grasp/attempt and
 /episode records. Runs of the same method, scenario, object set and checkpoint are pooled.
@@ -47,18 +48,20 @@ def grasp_runs(runs: list[Path]) -> pd.DataFrame:
         network = json.loads((run / "summary.json").read_text()).get("network", {}).get(
             "digest", "-")  # the checkpoint's identity (digest), not a figure
         for method, ends in rounds.items():
+            views = cfg["task"].get("grasp_views", cfg["views"]["setup"])
             key = (method, cfg["task"]["scenario"], cfg["task"]["object_set"],
-                   "-" if method == "antipodal" else network)
+                   "-" if method == "antipodal" else network,
+                   views if method in ("ours", "ours_random") else "-")
             a, r = pooled.setdefault(key, ([], []))
             a += attempts.get(method, [])
             r += ends
     rows = []
-    for (method, scenario, object_set, network), (attempts, ends) in pooled.items():
+    for (method, scenario, object_set, network, views), (attempts, ends) in pooled.items():
         s = summarize(attempts, ends)
         low, high = s["success_ci95"]
         rows.append({
             "method": METHOD_LABELS.get(method, method), "scenario": scenario,
-            "objects": object_set, "network": network, "rounds": s["rounds"],
+            "objects": object_set, "network": network, "views": views, "rounds": s["rounds"],
             "success rate (%)": f"{100 * s['success_rate']:.1f} "
                                 f"({s['successes']}/{s['attempts']})" if s["attempts"] else "-",
             "95% CI": f"{100 * low:.1f}-{100 * high:.1f}",

@@ -274,6 +274,8 @@ class GraspEvalTask:
 
     scenario: isolated | packed | pile | clutter (protocols in mvlab/episodes/grasp_eval.py);
     method: one of ours | ours_topdown | ours_random | antipodal, or a list of them;
+    grasp_views: the viewpoint setup of the network methods (orthographic: the views the grasp
+    network is trained on and the paper's Table III uses; recognition ``views`` do not matter);
     object_set: ycb (the directory object_root) or library_heldout (procedural-library
     instances grasp_data never trains on: indices [dataset.instances_per_category, + heldout_
     instances) of every category); rounds: None = the scenario's default (isolated 10 per
@@ -285,6 +287,7 @@ class GraspEvalTask:
     name: str = "grasp_eval"
     scenario: str = "isolated"
     method: Any = "ours"
+    grasp_views: ViewSetupName = ViewSetupName.orthographic
     object_set: str = "ycb"
     object_root: str = "../shared/ycb"
     heldout_instances: int = 2

@@ -78,25 +78,15 @@ def eval_settings(cfg: DictConfig):
 
 
 def grasp_methods(cfg: DictConfig, names: list[str]) -> dict:
-    """Each named method, built with the run's network, views and gripper settings."""
-    from mvlab.episodes.picking import make_method
+    """Each named method with the run's network, task.grasp_views and gripper settings."""
     from mvlab.grasp.decode import DecodeSettings
-    from mvlab.run.grasping import grasp_settings
-    from mvlab.run.recognition import projection_of, viewpoint_setup_of
+    from mvlab.run.grasping import grasp_method
+    from mvlab.views import viewpoint_setup
 
-    net = None
-    if any(name != "antipodal" for name in names):
-        import torch
-
-        from mvlab.grasp.checkpoint import load_checkpoint
-
-        torch.set_num_threads(int(cfg.torch_threads))
-        net, _, _ = load_checkpoint(cfg.grasp_checkpoint)
-    return {name: make_method(name, net=net, setup=viewpoint_setup_of(cfg),
-                              projection=projection_of(cfg),
-                              decode=DecodeSettings(top_k=int(cfg.task.top_k)),
-                              execution=grasp_settings(cfg),
-                              max_approach_up=float(cfg.task.max_approach_up))
+    t = cfg.task
+    setup = viewpoint_setup(str(getattr(t.grasp_views, "value", t.grasp_views)))
+    return {name: grasp_method(cfg, name, setup=setup, decode=DecodeSettings(top_k=int(t.top_k)),
+                               max_approach_up=float(t.max_approach_up))
             for name in names}
 
 
@@ -127,7 +117,9 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     methods = grasp_methods(cfg, names)
     rounds = settings.round_count(len(objects))
     summary: dict = {"scenario": settings.scenario, "object_set": str(cfg.task.object_set),
-                     "objects": len(objects), "rounds": rounds, "methods": {}}
+                     "objects": len(objects), "rounds": rounds,
+                     "grasp_views": str(getattr(cfg.task.grasp_views, "value",
+                                                cfg.task.grasp_views)), "methods": {}}
     if any(name != "antipodal" for name in names):
         from mvlab.record.digest import file_digest
 
