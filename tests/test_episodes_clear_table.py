@@ -215,3 +215,20 @@ def test_replay_makes_the_live_decisions_and_the_same_seed_the_same_outcomes(tmp
     same = ("cleared", "sorted", "attempts", "questions", "corrections", "stop")
     assert {k: replay.row[k] for k in same} == {k: live.row[k] for k in same}
     assert {k: again.row[k] for k in same} == {k: live.row[k] for k in same}
+
+
+def test_no_feasible_grasp_is_a_recorded_failure(tmp_path):
+    def nothing(world, gripper, body, cloud, basket, rng):
+        return PickResult(None, False, False, "no_grasp")
+
+    path = tmp_path / "session.mcap"
+    with World() as world, Recorder(path, task="clear_table", seed=0, config_yaml="") as rec:
+        row = play(world, nothing, Scripted(world), n=2, recorder=rec)[0].row
+    assert row["attempts"] == 5 and row["stop"] == "failures"
+    [again] = rows_from_recording(path)
+    assert again["attempts"] == 5 and again["cleared"] == 0
+    from mvlab.record import Recording
+
+    with Recording(path) as r:
+        attempts = [m.value for m in r.messages("/grasp/attempt")]
+    assert {a["reason"] for a in attempts} == {"no_grasp"} and attempts[0]["pose"] is None
