@@ -249,3 +249,30 @@ def test_unusable_views_are_skipped_with_a_warning_or_refused_when_strict(tmp_pa
     (only_bad / "apple_1_1_1.pcd").write_text(HEADER.format(n=0))
     with pytest.raises(DatasetError, match=r"no usable view under .*bad \(1 empty; "):
         PcdViews(WashingtonDataset(tmp_path / "bad"))
+
+
+def test_the_check_of_unchanged_files_is_cached(tmp_path, rng, caplog, monkeypatch):
+    import mvlab.data.sources as sources
+
+    root, cache = tmp_path / "data", tmp_path / "cache"
+    write_washington(root, rng, videos=(1,), frames=range(1, 4))
+    empty = root / "apple" / "apple_3" / "apple_3_1_4.pcd"
+    empty.write_text(HEADER.format(n=0))
+    first = PcdViews(WashingtonDataset(root), cache_dir=cache)
+    assert len(list((cache / "datasets").glob("pcd-check-*.json"))) == 1
+
+    def no_reading(*args):
+        raise AssertionError("a cached check read a file")
+
+    monkeypatch.setattr(sources, "unusable_view", no_reading)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="mvlab.data.sources"):
+        again = PcdViews(WashingtonDataset(root), cache_dir=cache)
+    assert (again.key, again.skipped_views) == (first.key, {"empty": 1})
+    assert [r.getMessage() for r in caplog.records] == [
+        f"skipped {empty}, line 10: empty view: POINTS 0"]
+    with pytest.raises(PcdError, match=r"apple_3_1_4\.pcd, line 10: empty view"):
+        PcdViews(WashingtonDataset(root), strict=True, cache_dir=cache)
+    save(rng, empty, n=5)  # the file changed: checked again
+    with pytest.raises(AssertionError, match="a cached check read a file"):
+        PcdViews(WashingtonDataset(root), cache_dir=cache)

@@ -35,6 +35,7 @@ class PcdError(ValueError):
         where = f"{path}" if line is None else f"{path}, line {line}"
         super().__init__(f"{where}: {message}")
         self.path = path
+        self.message = message
         self.line = line
 
 

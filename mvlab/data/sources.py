@@ -9,7 +9,9 @@ PCD layouts of the Washington RGB-D and Restaurant object datasets.
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +19,7 @@ from typing import Protocol
 
 import numpy as np
 
-from mvlab.data.pcd import DatasetError, PcdDataset, unusable_view
+from mvlab.data.pcd import DatasetError, PcdDataset, PcdError, PcdSample, unusable_view
 
 log = logging.getLogger(__name__)
 
@@ -98,23 +100,27 @@ class RecordedViews:
 class PcdViews:
     """A PCD dataset (Washington RGB-D, Restaurant) as a view source; files load lazily.
 
-    Every file is checked once when the source is made: empty, all-NaN and too-small views
-    (fewer than ``min_points`` finite points) are left out with one warning line each and
-    counted by reason in ``skipped_views``; with ``strict`` the first of them is an error.
-    A dataset without any usable view is a DatasetError.
+    Every file is checked when the source is made: empty, all-NaN and too-small views (fewer
+    than ``min_points`` finite points) are left out with one warning line each and counted by
+    reason in ``skipped_views``; with ``strict`` the first of them is an error. A dataset
+    without any usable view is a DatasetError. With ``cache_dir`` the check's findings are
+    kept in ``<cache_dir>/datasets/`` under a digest of the file listing (names, sizes, mtimes),
+    so a later run over the same files reads no file before it needs its points.
     """
 
-    def __init__(self, dataset: PcdDataset, min_points: int = 3, strict: bool = False) -> None:
+    def __init__(self, dataset: PcdDataset, min_points: int = 3, strict: bool = False,
+                 cache_dir: Path | None = None) -> None:
         self.dataset = dataset
         self.min_points = min_points
         self.skipped_views = {}
+        problems = _unusable_views(dataset, min_points, cache_dir)
         usable = []
-        for s in dataset.samples:
-            problem = unusable_view(s.path, min_points)
-            if problem is None:
+        for index, s in enumerate(dataset.samples):
+            if index not in problems:
                 usable.append(s)
                 continue
-            reason, error = problem
+            reason, message, line = problems[index]
+            error = PcdError(s.path, message, line)
             if strict:
                 raise error
             log.warning("skipped %s", error)
@@ -124,12 +130,7 @@ class PcdViews:
             raise DatasetError(f"{type(dataset).__name__}: no usable view under {dataset.root} "
                                f"({counts}; dataset.min_points={min_points})")
         self.samples = tuple(usable)
-        h = hashlib.sha256(type(dataset).__name__.encode())
-        for s in self.samples:
-            stat = s.path.stat()
-            h.update(f"{s.path.relative_to(dataset.root)}:{stat.st_size}:{stat.st_mtime_ns}"
-                     .encode())
-        self.key = h.hexdigest()[:32]
+        self.key = _listing_digest(dataset, self.samples)
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -141,6 +142,35 @@ class PcdViews:
         for s in self.samples:
             points, colors = s.load()
             yield ObjectView(points, colors, s.category, s.instance_id, s.view_id)
+
+
+def _listing_digest(dataset: PcdDataset, samples: tuple[PcdSample, ...]) -> str:
+    """Digest of the dataset kind and of each file's relative path, size and mtime."""
+    h = hashlib.sha256(type(dataset).__name__.encode())
+    for s in samples:
+        stat = s.path.stat()
+        h.update(f"{s.path.relative_to(dataset.root)}:{stat.st_size}:{stat.st_mtime_ns}".encode())
+    return h.hexdigest()[:32]
+
+
+def _unusable_views(dataset: PcdDataset, min_points: int, cache_dir: Path | None
+                    ) -> dict[int, tuple[str, str, int | None]]:
+    """Sample index -> (reason, message, line) of every unusable view (``unusable_view``)."""
+    cached = None if cache_dir is None else Path(cache_dir) / "datasets" / (
+        f"pcd-check-{_listing_digest(dataset, dataset.samples)}-{min_points}.json")
+    if cached is not None and cached.is_file():
+        return {int(i): tuple(v) for i, v in json.loads(cached.read_text()).items()}
+    problems = {}
+    for index, s in enumerate(dataset.samples):
+        found = unusable_view(s.path, min_points)
+        if found is not None:
+            problems[index] = (found[0], found[1].message, found[1].line)
+    if cached is not None:
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        partial = cached.with_suffix(f".tmp{os.getpid()}")
+        partial.write_text(json.dumps(problems))
+        os.replace(partial, cached)
+    return problems
 
 
 def dataset_reference(source: RecordedViews | PcdViews) -> dict[str, str]:
@@ -155,9 +185,10 @@ def dataset_reference(source: RecordedViews | PcdViews) -> dict[str, str]:
             "min_points": str(source.min_points)}
 
 
-def replayed_views(path: str | Path) -> RecordedViews | PcdViews:
+def replayed_views(path: str | Path, cache_dir: Path | None = None) -> RecordedViews | PcdViews:
     """The views of a recording: its own labelled object clouds, or, for a session that holds
-    none, the dataset its ``mvlab.dataset`` metadata names (checked against its digest)."""
+    none, the dataset its ``mvlab.dataset`` metadata names (checked against its digest);
+    ``cache_dir`` as for ``PcdViews``."""
     from mvlab.record import Recording
     from mvlab.record.schemas import DATASET_METADATA, OBJECT_INFO_TOPIC
 
@@ -186,7 +217,7 @@ def replayed_views(path: str | Path) -> RecordedViews | PcdViews:
     layout = {"WashingtonDataset": lambda: WashingtonDataset(
         where, frame_stride=int(ref["frame_stride"])), "RestaurantDataset": lambda: (
         RestaurantDataset(where))}[ref["kind"]]
-    views = PcdViews(layout(), min_points=int(ref["min_points"]))
+    views = PcdViews(layout(), min_points=int(ref["min_points"]), cache_dir=cache_dir)
     if views.key != ref["key"]:
         raise DatasetError(f"{path}: its dataset {where} changed since the session was recorded "
                            "(files added, removed or modified)")

@@ -29,7 +29,7 @@ def view_source(cfg: DictConfig, ctx: RunContext):
     if cfg.source.kind.value == "replay":
         if not cfg.source.path:
             raise ValueError("source=replay needs source.path=<recording.mcap>")
-        return replayed_views(cfg.source.path)
+        return replayed_views(cfg.source.path, ctx.cache_dir)
     return dataset_source(cfg, ctx)
 
 
@@ -44,7 +44,8 @@ def dataset_source(cfg: DictConfig, ctx: RunContext):
         return synthetic_dataset(synthetic_settings(cfg), ctx.cache_dir)
     if not cfg.dataset.root:
         raise ValueError(f"dataset={name} needs dataset.root=<directory of the dataset>")
-    checks = {"min_points": cfg.dataset.min_points, "strict": cfg.dataset.strict}
+    checks = {"min_points": cfg.dataset.min_points, "strict": cfg.dataset.strict,
+              "cache_dir": ctx.cache_dir}
     if name == "washington":
         from mvlab.data.washington import WashingtonDataset
 
