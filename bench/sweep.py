@@ -8,8 +8,11 @@ is started on 127.0.0.1 before its sweep is timed (a warm cluster; its start is 
 wall_s is the whole ``mvlab -m`` command; job_s each job's time inside its worker (from its
 ``.hydra/`` files, written as the job starts, to its ``summary.json``); overhead_per_job_s =
 (wall_s x workers - sum of job_s) / jobs, the worker time a job costs besides its own work
-(process and worker start, imports, composing, scheduling, collecting). Timings are noisy on a
-machine whose cores other work shares: load averages before and after are recorded.
+(process and worker start, imports, composing, scheduling, collecting);
+dispatch_overhead_per_job_s counts only the span from the first job's start to the last one's
+end (workers already up: scheduling, handing configs and results over, idle workers at the
+end). Timings are noisy on a machine whose cores other work shares: load averages before and
+after are recorded.
 
     .venv/bin/python bench/sweep.py --json recordings/bench/sweep.json
 """
@@ -45,20 +48,24 @@ def sweep(name: str, jobs: int, work: Path, launcher: list[str],
     wall = time.perf_counter() - start
     if result.returncode != 0:
         raise SystemExit(f"{name} sweep failed:\n{result.stderr[-3000:]}")
-    job_s = []
+    job_s, starts, ends = [], [], []
     for i in range(jobs):
         job_dir = sweep_dir / str(i)
         summary = json.loads((job_dir / "summary.json").read_text())
         if summary["status"] != "ok":
             raise SystemExit(f"{name} job {i}: {summary.get('error')}")
-        started = (job_dir / ".hydra" / "config.yaml").stat().st_mtime
-        job_s.append((job_dir / "summary.json").stat().st_mtime - started)
-    return {"wall_s": wall, "job_s": job_s, "job_s_mean": sum(job_s) / jobs}
+        starts.append((job_dir / ".hydra" / "config.yaml").stat().st_mtime)
+        ends.append((job_dir / "summary.json").stat().st_mtime)
+        job_s.append(ends[-1] - starts[-1])
+    return {"wall_s": wall, "jobs_span_s": max(ends) - min(starts), "job_s": job_s,
+            "job_s_mean": sum(job_s) / jobs}
 
 
 def with_overhead(row: dict, workers: int, jobs: int, serial_wall: float) -> dict:
+    busy = sum(row["job_s"])
     row.update(workers=workers, speedup=serial_wall / row["wall_s"],
-               overhead_per_job_s=(row["wall_s"] * workers - sum(row["job_s"])) / jobs)
+               overhead_per_job_s=(row["wall_s"] * workers - busy) / jobs,
+               dispatch_overhead_per_job_s=(row["jobs_span_s"] * workers - busy) / jobs)
     return row
 
 
@@ -89,10 +96,11 @@ def main() -> None:
     print(f"{args.jobs} jobs ({os.cpu_count()} CPUs, load {load_before[0]:.1f} -> "
           f"{os.getloadavg()[0]:.1f})")
     print(f"{'launcher':8} {'workers':>7} {'wall s':>7} {'job s':>6} {'speedup':>7} "
-          f"{'overhead s/job':>14}")
+          f"{'overhead s/job':>14} {'dispatch s/job':>14}")
     for name, row in rows.items():
         print(f"{name:8} {row['workers']:7d} {row['wall_s']:7.1f} {row['job_s_mean']:6.2f} "
-              f"{row['speedup']:7.2f} {row['overhead_per_job_s']:14.2f}")
+              f"{row['speedup']:7.2f} {row['overhead_per_job_s']:14.2f} "
+              f"{row['dispatch_overhead_per_job_s']:14.2f}")
     print(f"ray cluster start (not in its wall time): {rows['ray']['cluster_start_s']:.1f} s")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
