@@ -97,7 +97,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_table(workdir, reference):
 
     result = mvlab(*args, "resume=true", cwd=workdir)
     assert result.returncode == 0, result.stderr
-    assert (result.stdout + result.stderr).count("skipped") == len(done)
+    assert (result.stdout + result.stderr).count("holds an ok summary.json") == len(done)
     for job, mtime in done.items():  # finished jobs were not run again
         assert (sweep / job / "summary.json").stat().st_mtime_ns == mtime
     assert summaries(sweep, 4) == summaries(reference, 4)
