@@ -49,8 +49,11 @@ def gripper_boxes(opening_m: float, geometry: GripperGeometry | None = None
 
 
 def log_gripper(stream: rr.RecordingStream, entity: str, event: dict) -> None:
-    """The attempt's gripper at its world pose, coloured by outcome, its reason as label."""
+    """The attempt's gripper at its world pose, coloured by outcome, its reason as label; nothing
+    for an attempt without a pose (grasp_eval: the method found no grasp)."""
     pose = event["pose"]
+    if pose is None:
+        return
     opening = event.get("open_width_m")
     opening = event["width_m"] if opening is None else opening
     stream.log(entity, rr.Transform3D(translation=pose["position"],
