@@ -1,4 +1,4 @@
-"""The offline cross-validation table (paper Table II) from recorded offline_cv runs, as markdown.
+"""The offline cross-validation table (paper Table I) from recorded offline_cv runs, as markdown.
 
     .venv/bin/python -m analysis.offline_table recordings/table [-o offline.md]
 

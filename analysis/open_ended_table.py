@@ -1,4 +1,4 @@
-"""The open-ended evaluation table (paper Table III) from recorded runs, as markdown.
+"""The open-ended evaluation table (paper Table II) from recorded runs, as markdown.
 
     .venv/bin/python -m analysis.open_ended_table recordings/multirun/... [-o table.md]
 
