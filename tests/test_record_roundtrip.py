@@ -91,6 +91,8 @@ def test_every_schema_round_trips(tmp_path, rng):
         rec.log_event("Interaction", INTERACTION, 3_000)
         rec.log_event("mvlab.GraspAttempt", GRASP, 4_000)
         rec.log_depth(depth, 4_000, topic="/grasp/view", frame_id="ep3/obj1/view0")
+        quality = rng.uniform(0.0, 1.0, (6, 8)).astype(np.float32)
+        rec.log_depth(quality, 4_000, topic="/grasp/quality", frame_id="ep3/obj1/view0")
         rec.log_event("SceneSpec", SCENE, 500)
         rec.log_event("Episode", EPISODE, 5_000, topic="/episode/summary")
 
@@ -125,6 +127,8 @@ def test_every_schema_round_trips(tmp_path, rng):
     assert by_topic["/interaction"].value == INTERACTION
     assert by_topic["/grasp/attempt"].value == GRASP
     assert by_topic["/scene"].value == SCENE
+    np.testing.assert_array_equal(by_topic["/grasp/quality"].value, quality)
+    assert by_topic["/grasp/quality"].frame_id == "ep3/obj1/view0"
     assert by_topic["/episode/summary"].value == EPISODE
     assert by_topic["/episode/summary"].schema == "mvlab.Episode"
 
