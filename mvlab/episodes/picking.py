@@ -11,8 +11,10 @@ Methods (``make_method``):
 * ``ours`` (the paper): the object's grasp views of the viewpoint setup, each view's axis taken
   from whichever side faces free space (its approach not rising from below the table); views in
   order of falling viewpoint entropy; the grasp network on a view, its decoded grasps (top_k)
-  lifted to the world (the nearest visible surface, then ``GraspSettings.grasp_depth_m``
-  further along the approach) and tried in order of quality until one is feasible
+  lifted to the world as the training labels are (the nearest visible surface, then
+  ``GraspSettings.grasp_depth_m`` further along the approach, a descending grasp backed off
+  until the open gripper clears the table: ``mvlab.sim.gripper.clear_of_floor``) and tried in
+  order of quality until one is feasible
   (``mvlab.sim.feasibility``); the next view only when none is.
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
 * ``ours_random``: the same on the setup's views in a random order (a random feasible view).
@@ -35,8 +37,8 @@ from mvlab.grasp.inference import predict_grasp_maps
 from mvlab.grasp.representation import grasp_to_world, metric_depth_image
 from mvlab.models.grasp_net import GraspNet
 from mvlab.sim.feasibility import MAX_APPROACH_UP, placement_check
-from mvlab.sim.grasp_execution import BasketRegion, GraspFailure, GraspSettings, execute_grasp
-from mvlab.sim.gripper import Gripper
+from mvlab.sim.grasp_execution import BasketRegion, GraspSettings, execute_grasp
+from mvlab.sim.gripper import Gripper, clear_of_floor
 from mvlab.sim.perception import ObjectCloud
 from mvlab.sim.world import World
 from mvlab.views import CloudError, ProjectionSettings, ViewpointSetup, grasp_views
@@ -73,8 +75,9 @@ class GraspDecision:
 @dataclass(frozen=True)
 class PickResult:
     """decision None: the method found no feasible grasp; success: the object ended inside the
-    target basket; lifted: it was lifted and carried away (success or missed basket); reason: a
-    GraspFailure value, ``no_grasp``, or None on success."""
+    target basket; lifted: it was held at the top of the lift (15 cm, ``GraspResult.lifted``;
+    VGN's rule asks for 10 cm); reason: a GraspFailure value, ``no_grasp``, or None on
+    success."""
 
     decision: GraspDecision | None
     success: bool
@@ -104,8 +107,7 @@ def make_picker(method: GraspMethod, settings: GraspSettings | None = None) -> P
             return PickResult(None, False, False, NO_GRASP)
         result = execute_grasp(world.client, gripper, decision.position, decision.orientation,
                                decision.width_m, body, basket, settings)
-        lifted = result.success or result.reason == GraspFailure.MISSED_BASKET
-        return PickResult(decision, result.success, lifted, result.reason)
+        return PickResult(decision, result.success, result.lifted, result.reason)
 
     return pick
 
@@ -171,8 +173,10 @@ class ViewGraspMethod:
                                              depth_m)
                 if not world_grasp.is_valid:
                     continue
-                position = world_grasp.position + self.execution.grasp_depth_m * (
-                    batch.cam_to_world[index][:3, 2])
+                rotation = Rotation.from_quat(world_grasp.quaternion).as_matrix()
+                position = clear_of_floor(
+                    world_grasp.position + self.execution.grasp_depth_m * rotation[:, 2],
+                    rotation[None], gripper.geometry, world.table_top_z)[0]
                 if placement_check(world.client, gripper, position, world_grasp.quaternion,
                                    world_grasp.width, body, self.execution,
                                    self.max_approach_up) is not None:

@@ -131,7 +131,8 @@ class GraspResult:
     success: the object ended inside the basket. reason: a GraspFailure value, None on success.
     object_position: the centre of the object's final world AABB (metres). sim_time_s: simulated
     seconds the attempt used. open_width_m: the opening the gripper approached with (after the
-    margin and clamping to the stroke).
+    margin and clamping to the stroke). lifted: execute_grasp held the object at the top of its
+    lift (lift_height_m, 15 cm: VGN's rule asks for 10 cm).
     """
 
     success: bool
@@ -139,6 +140,7 @@ class GraspResult:
     object_position: tuple[float, float, float]
     sim_time_s: float
     open_width_m: float
+    lifted: bool = False
 
 
 class _Clock:
@@ -206,19 +208,24 @@ def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientati
                            "(was the simulation reset?); create a new Gripper")
     open_width = gripper.geometry.clamp_width(width_m + settings.width_margin_m)
     clock = _Clock(client)
+    progress = {"lifted": False}
     try:
-        reason = _run_attempt(clock, gripper, pos, orn, open_width, object_id, basket, settings)
+        reason = _run_attempt(clock, gripper, pos, orn, open_width, object_id, basket, settings,
+                              progress)
     finally:
         gripper.park()
     final = np.mean(object_aabb(client, object_id), axis=0)
     return GraspResult(success=reason is None, reason=None if reason is None else str(reason),
                        object_position=tuple(float(v) for v in final),
-                       sim_time_s=clock.steps * clock.dt, open_width_m=open_width)
+                       sim_time_s=clock.steps * clock.dt, open_width_m=open_width,
+                       lifted=progress["lifted"])
 
 
 def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarray,
                  open_width: float, object_id: int, basket: BasketRegion,
-                 settings: GraspSettings) -> GraspFailure | None:
+                 settings: GraspSettings, progress: dict) -> GraspFailure | None:
+    """Run the attempt's phases; the failure, None on success; progress["lifted"] is set
+    once the object is held at the top of the lift."""
     client = clock.client
     approach = np.array(p.getMatrixFromQuaternion(orn.tolist())).reshape(3, 3)[:, 2]
     pregrasp = pos - settings.pregrasp_distance_m * approach
@@ -244,6 +251,7 @@ def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarr
     lift_top = pos + np.array([0.0, 0.0, settings.lift_height_m])
     if not _carry(clock, gripper, pos, lift_top, orn, object_id, settings):
         return GraspFailure.SLIPPED_DURING_TRANSPORT
+    progress["lifted"] = True
     hang = lift_top[2] - min(gripper.lowest_point_z(), object_aabb(client, object_id)[0][2])
     carry_z = max(lift_top[2], basket.rim_z + settings.drop_clearance_m + hang)
     above_lift = np.array([lift_top[0], lift_top[1], carry_z])
