@@ -280,8 +280,8 @@ def test_a_real_grasp_data_shard_shows_its_grippers_and_rectangles(tmp_path):
     """A tiny grasp_data run (two isolated episodes) through the Hydra app, its shard converted."""
     args = ["task=grasp_data", "task.object_sets=[random_urdfs]", "task.scene_weights.packed=0",
             "task.scene_weights.pile=0", "task.shards=1", "task.episodes_per_shard=2",
-            "task.candidates_per_view=8", "task.executed_per_view=2",
-            "task.annealing_iterations=30", "task.progress=false", "seed=3"]
+            "task.pixel_step=3", "task.angles=4", "task.executed_valid=2",
+            "task.executed_invalid=1", "task.progress=false", "seed=3", "views=orthographic"]
     result = subprocess.run(
         [sys.executable, "-m", "mvlab.run.app", *args, f"hydra.run.dir={tmp_path / 'run'}",
          f"cache_dir={tmp_path / 'cache'}"], capture_output=True, text=True, timeout=300)
@@ -296,7 +296,12 @@ def test_a_real_grasp_data_shard_shows_its_grippers_and_rectangles(tmp_path):
     assert reader.recordings()[0].application_id == "mvlab-grasp_data"
     store = reader.store()
     labels = column(store, "/world/grasp", "Boxes3D:labels")
-    assert [row[0] for row in labels] == [a["reason"] or "success" for a in attempts]
+    assert [row[0] for row in labels] == [
+        {"success": "success", "failure": a["reason"] or "failure"}.get(a["outcome"],
+                                                                        "not executed")
+        for a in attempts]
+    executed = [a for a in attempts if a["outcome"] in ("success", "failure")]
+    assert len(column(store, "/metrics/grasp_success", "Scalars:scalars")) == len(executed)
     strips = column(store, "/grasp/view/rectangles", "LineStrips2D:strips")
     assert sum(len(row) for row in strips) == len(attempts)
     assert len(column(store, "/grasp/view", "Image:buffer")) == len(views)

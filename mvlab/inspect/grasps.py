@@ -17,19 +17,20 @@ from matplotlib import colormaps
 from mvlab.grasp.representation import rectangle_corners
 from mvlab.sim.gripper import GripperGeometry
 
-SUCCESS_RGB = (40, 200, 60)
-FAILURE_RGB = (220, 50, 40)
+OUTCOME_RGB = {"success": (40, 200, 60), "failure": (220, 50, 40)}
+OTHER_RGB = (150, 150, 150)  # labels that were not executed (grasp_data's not_executed)
 
 
 def outcome_colour(event: dict) -> tuple[int, int, int]:
-    return SUCCESS_RGB if event["outcome"] == "success" else FAILURE_RGB
+    return OUTCOME_RGB.get(event["outcome"], OTHER_RGB)
 
 
 def outcome_label(event: dict) -> str:
-    """``success``, or the failure's reason (``failure`` when none was recorded)."""
-    if event["outcome"] == "success":
-        return "success"
-    return str(event.get("reason") or "failure")
+    """``success``, a failure's reason (``failure`` when none was recorded), or the outcome
+    with spaces (``not executed``)."""
+    if event["outcome"] == "failure":
+        return str(event.get("reason") or "failure")
+    return str(event["outcome"]).replace("_", " ")
 
 
 def gripper_boxes(opening_m: float, geometry: GripperGeometry | None = None

@@ -167,7 +167,8 @@ def _log_grasp(stream: rr.RecordingStream, event: dict) -> None:
         + (f", {event['reason']}" if event.get("reason") else "")
     )
     stream.log("events/grasp", rr.TextLog(text, level="INFO" if success else "WARN"))
-    stream.log("metrics/grasp_success", rr.Scalars(1.0 if success else 0.0))
+    if event["outcome"] in ("success", "failure"):
+        stream.log("metrics/grasp_success", rr.Scalars(1.0 if success else 0.0))
     grasps.log_gripper(stream, f"{WORLD}/grasp", event)
 
 
