@@ -13,6 +13,7 @@ from mvlab.record import Recording
 from mvlab.run.app import CONF_DIR, run_task
 from mvlab.run.config import register_configs
 from mvlab.run.tasks.grasp_eval import summary_from_recording
+from mvlab.run.validate import SettingsError, check_settings
 from mvlab.sim.feasibility import Infeasible, placement_check
 from mvlab.sim.gripper import Gripper
 from mvlab.sim.objects import ObjectSpec
@@ -150,3 +151,8 @@ def test_missing_object_root_is_a_clear_error(tmp_path):
                          "task.method=antipodal")
     with pytest.raises(ValueError, match="task.object_root=.*no such directory"):
         run_task(cfg, tmp_path / "run")
+    with pytest.raises(SettingsError, match="task.object_root=.*no such directory"):
+        check_settings(cfg)
+    bad_method = compose_config("task=grasp_eval", "task.method=[ours,grasp_everything]")
+    with pytest.raises(SettingsError, match="task.method=grasp_everything: choose from ours"):
+        check_settings(bad_method)

@@ -19,6 +19,8 @@ from mvlab.run.context import RunContext
 
 DEFAULT_ROUNDS = {"isolated": 10, "packed": 25, "pile": 25, "clutter": 10}
 OBJECT_SETS = ("ycb", "library_heldout")
+OBJECT_ROOT_RULE = ("no such directory; it must hold one folder per object with its URDF "
+                    "(the YCB set: ../shared/ycb)")
 METHOD_NS = 10**15  # logical time between the methods of a session (10^6 rounds each)
 
 
@@ -29,6 +31,34 @@ def method_names(value) -> list[str]:
     if not names or len(set(names)) < len(names):
         raise ValueError(f"task.method: name one method or a list of distinct ones, got {names}")
     return names
+
+
+def validate(cfg: DictConfig) -> None:
+    """SettingsError for a scenario, method, object set, object root or count that cannot work
+    (run by the app before any work)."""
+    from mvlab.episodes.grasp_eval import SCENARIOS
+    from mvlab.episodes.picking import METHODS
+    from mvlab.run.validate import SettingsError
+
+    t = cfg.task
+    if t.scenario not in SCENARIOS:
+        raise SettingsError("task.scenario", t.scenario, f"choose one of {', '.join(SCENARIOS)}")
+    try:
+        names = method_names(t.method)
+    except ValueError as error:
+        raise SettingsError("task.method", t.method, str(error)) from None
+    for name in names:
+        if name not in METHODS:
+            raise SettingsError("task.method", name, f"choose from {', '.join(METHODS)}")
+    if t.object_set not in OBJECT_SETS:
+        raise SettingsError("task.object_set", t.object_set, f"choose {' or '.join(OBJECT_SETS)}")
+    if t.object_set == "ycb" and not Path(str(t.object_root)).expanduser().is_dir():
+        raise SettingsError("task.object_root", t.object_root, OBJECT_ROOT_RULE)
+    for key in ("rounds", "attempts_per_placement", "crowded_objects", "clutter_objects",
+                "top_k", "heldout_instances"):
+        value = t[key]
+        if value is not None and value < 1:
+            raise SettingsError(f"task.{key}", value, "must be >= 1")
 
 
 def evaluation_objects(cfg: DictConfig, ctx: RunContext) -> list:
@@ -45,9 +75,7 @@ def evaluation_objects(cfg: DictConfig, ctx: RunContext) -> list:
 
         root = Path(str(task.object_root)).expanduser()
         if not root.is_dir():
-            raise ValueError(f"task.object_root={task.object_root!r}: no such directory; it must "
-                             "hold one folder per object with its URDF (the YCB set, "
-                             "../shared/ycb)")
+            raise ValueError(f"task.object_root={task.object_root}: {OBJECT_ROOT_RULE}")
         objects = urdf_object_set(root)
         if not objects:
             raise ValueError(f"task.object_root={task.object_root!r} holds no */*.urdf objects")
