@@ -160,7 +160,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
             raise ValueError(f"source.path={cfg.source.path}: {len(replayed)} recorded rounds, "
                              f"task.rounds={t.rounds}")
     picker = make_picker(method, grasp_settings(cfg))
-    rows, stories = [], []
+    rows = []
     with World(world_config(cfg)) as world:
         intr = world.config.intrinsics
         ctx.recorder.log_calibration(intr.matrix, intr.width, intr.height, 0)
@@ -181,13 +181,12 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
             result = run_round(table, recogniser, teach, baskets, settings, r,
                                lambda k, r=r: ctx.rng(r, 4, k), ctx.recorder)
             rows.append(result.row)
-            stories.append(story(result.row, teach, baskets))
+            print(story(result.row, teach, baskets), flush=True)
     summary = summarize(rows)
     summary.update(ask_below=settings.ask_below, method=settings.method,
                    source=cfg.source.kind.value, representation=pipeline.settings["encoder"])
     recording = ctx.run_dir / "session.mcap"
     total = summary["total"]
-    print("\n".join(stories))
     print(f"{t.rounds} round(s): {total['cleared']} of {total['placed']} objects cleared, "
           f"{total['sorted']} sorted into their category's basket, "
           f"{total['successes']}/{total['attempts']} grasps succeeded, "
