@@ -185,6 +185,8 @@ def _sweep_hits(client: int, positions: np.ndarray, rotations: np.ndarray, open_
                 g: GripperGeometry, settings: AnalyticSettings) -> np.ndarray:
     """(N,) whether the fingers opened to +-open_half or the palm hit anything on approach."""
     n = len(positions)
+    if n == 0:
+        return np.zeros(0, dtype=bool)
     back = settings.pregrasp_distance_m
     faces = []
     for side in (-1.0, 1.0):
