@@ -19,13 +19,17 @@ Methods (``make_method``):
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
 * ``ours_random``: the same on the setup's views in a random order (a random feasible view).
 * ``antipodal``: the analytic baseline of ``mvlab.grasp.antipodal``, same feasibility check.
+* ``scene_topdown``: a GG-CNN-style scene-level baseline: the same network architecture, with
+  its own weights trained on scene views (``task=grasp_data_scene``), on one top-down view of
+  the scene around the target (neighbours included, ``mvlab.views.scene``), same lift,
+  feasibility check and try-in-order as ``ours``.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -34,19 +38,21 @@ from scipy.spatial.transform import Rotation
 from mvlab.grasp.antipodal import AntipodalSettings, antipodal_grasps
 from mvlab.grasp.decode import DecodeSettings, decode_grasps
 from mvlab.grasp.inference import predict_grasp_maps
-from mvlab.grasp.representation import grasp_to_world, metric_depth_image
+from mvlab.grasp.representation import Grasp2D, Grasp6D, grasp_to_world, metric_depth_image
 from mvlab.models.grasp_net import GraspNet
 from mvlab.sim.feasibility import MAX_APPROACH_UP, placement_check
 from mvlab.sim.grasp_execution import BasketRegion, GraspSettings, execute_grasp
 from mvlab.sim.gripper import Gripper, clear_of_floor
-from mvlab.sim.perception import ObjectCloud
+from mvlab.sim.perception import ObjectCloud, segment_by_mask
 from mvlab.sim.world import World
 from mvlab.views import CloudError, ProjectionSettings, ViewpointSetup, grasp_views
 from mvlab.views.entropy import rank_views
 from mvlab.views.frame import local_reference_frame
+from mvlab.views.projection import ViewBatch
+from mvlab.views.scene import scene_topdown_view
 from mvlab.views.viewpoints import OrthographicSetup, camera_rotations
 
-METHODS = ("ours", "ours_topdown", "ours_random", "antipodal")
+METHODS = ("ours", "ours_topdown", "ours_random", "antipodal", "scene_topdown")
 NO_GRASP = "no_grasp"
 FLIP = np.diag([1.0, -1.0, -1.0])  # a camera looking from the opposite side (right-handed)
 
@@ -164,31 +170,92 @@ class ViewGraspMethod:
         else:
             order = rank_views(batch.depth)
         for index in order.tolist():
-            maps, _ = predict_grasp_maps(self.net, batch.depth[index : index + 1])
-            image_grasps = decode_grasps(maps[0], self.net.config.max_width_px, self.decode)
-            depth_m = metric_depth_image(batch.depth[index],
-                                         lambda d, i=index: batch.camera_depth_m(i, d))
-            for g in image_grasps:
-                world_grasp = grasp_to_world(g, batch.cam_to_world[index], batch.pixel_size_m,
-                                             depth_m)
-                if not world_grasp.is_valid:
-                    continue
-                rotation = Rotation.from_quat(world_grasp.quaternion).as_matrix()
-                position = clear_of_floor(
-                    world_grasp.position + self.execution.grasp_depth_m * rotation[:, 2],
-                    rotation[None], gripper.geometry, world.table_top_z)[0]
-                if placement_check(world.client, gripper, position, world_grasp.quaternion,
-                                   world_grasp.width, body, self.execution,
-                                   self.max_approach_up) is not None:
-                    continue
+            found = first_feasible_grasp(self.net, self.decode, self.execution,
+                                         self.max_approach_up, world, gripper, body, batch,
+                                         index)
+            if found is not None:
                 key = f"{index}{'-flipped' if flipped[index] else ''}"
-                return GraspDecision(
-                    position=position, orientation=world_grasp.quaternion,
-                    width_m=float(world_grasp.width), quality=float(world_grasp.quality),
-                    view={"setup": setup_name, "index": int(index), "key": key},
-                    image_grasp={"u": g.u, "v": g.v, "angle": g.angle, "width": g.width},
-                    seconds=time.perf_counter() - start)
+                return _decision(*found, {"setup": setup_name, "index": int(index), "key": key},
+                                 start)
         return None
+
+
+def first_feasible_grasp(net: GraspNet, decode: DecodeSettings, execution: GraspSettings,
+                         max_approach_up: float, world: World, gripper: Gripper, body: int,
+                         batch: ViewBatch, index: int, keep: np.ndarray | None = None
+                         ) -> tuple[Grasp2D, np.ndarray, Grasp6D] | None:
+    """The network's decoded grasps of view ``index`` lifted to the world (nearest visible
+    surface, ``execution.grasp_depth_m`` further along the approach, backed off the table),
+    in order of quality: the first feasible one as (image grasp, pads' position (3,) metres,
+    world grasp), or None. ``keep`` (k, k) bool: pixels where grasps may lie (None: all)."""
+    maps, _ = predict_grasp_maps(net, batch.depth[index : index + 1])
+    view_maps = maps[0] if keep is None else replace(maps[0], quality=maps[0].quality * keep)
+    image_grasps = decode_grasps(view_maps, net.config.max_width_px, decode)
+    depth_m = metric_depth_image(batch.depth[index],
+                                 lambda d: batch.camera_depth_m(index, d))
+    for g in image_grasps:
+        world_grasp = grasp_to_world(g, batch.cam_to_world[index], batch.pixel_size_m,
+                                     depth_m)
+        if not world_grasp.is_valid:
+            continue
+        rotation = Rotation.from_quat(world_grasp.quaternion).as_matrix()
+        position = clear_of_floor(
+            world_grasp.position + execution.grasp_depth_m * rotation[:, 2],
+            rotation[None], gripper.geometry, world.table_top_z)[0]
+        if placement_check(world.client, gripper, position, world_grasp.quaternion,
+                           world_grasp.width, body, execution, max_approach_up) is None:
+            return g, position, world_grasp
+    return None
+
+
+def _decision(g: Grasp2D, position: np.ndarray, world_grasp: Grasp6D, view: dict,
+              start: float) -> GraspDecision:
+    return GraspDecision(
+        position=position, orientation=world_grasp.quaternion,
+        width_m=float(world_grasp.width), quality=float(world_grasp.quality), view=view,
+        image_grasp={"u": g.u, "v": g.v, "angle": g.angle, "width": g.width},
+        seconds=time.perf_counter() - start)
+
+
+@dataclass
+class SceneGraspMethod:
+    """``scene_topdown``: the grasp network (its own checkpoint, trained on scene views) on one
+    top-down view of the whole scene around the target (``mvlab.views.scene``: every object
+    the camera sees, the neighbours included, centred on the target's centroid); decoded grasps
+    tried in order of quality until one is feasible, as for ``ours``. Grasps are decoded on the
+    target's pixels only (its own cloud's footprint in the view), as a scene-level method that
+    is given the target's segment picks it: elsewhere the map's peaks belong to the neighbours.
+
+    The neighbours come from a fresh render of the fixed camera (depth noise from the method's
+    generator), segmented by mask; the target's cloud is the one the method is given.
+    """
+
+    net: GraspNet
+    name: str = "scene_topdown"
+    projection: ProjectionSettings = field(default_factory=ProjectionSettings)
+    decode: DecodeSettings = field(default_factory=lambda: DecodeSettings(top_k=5))
+    execution: GraspSettings = field(default_factory=GraspSettings)
+    max_approach_up: float = MAX_APPROACH_UP
+
+    def __post_init__(self) -> None:
+        self.net.eval()
+
+    def decide(self, world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
+               rng: np.random.Generator) -> GraspDecision | None:
+        start = time.perf_counter()
+        others = segment_by_mask(world.render(rng), sorted(set(world.objects) - {body}))
+        points = np.concatenate([cloud.points, *(c.points for c in others.values())])
+        try:
+            batch = scene_topdown_view(points, cloud.centroid, self.projection)
+            target = scene_topdown_view(cloud.points, cloud.centroid, self.projection)
+        except CloudError:
+            return None
+        found = first_feasible_grasp(self.net, self.decode, self.execution,
+                                     self.max_approach_up, world, gripper, body, batch, 0,
+                                     keep=target.depth[0] > 0)
+        if found is None:
+            return None
+        return _decision(*found, {"setup": self.name, "index": 0, "key": "scene"}, start)
 
 
 @dataclass
@@ -224,10 +291,11 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
                 decode: DecodeSettings | None = None, execution: GraspSettings | None = None,
                 max_approach_up: float = MAX_APPROACH_UP,
                 antipodal: AntipodalSettings | None = None) -> GraspMethod:
-    """ours | ours_topdown | ours_random | antipodal (see the module docstring).
+    """ours | ours_topdown | ours_random | antipodal | scene_topdown (see the module docstring).
 
-    The network methods need ``net``; setup / projection / decode default to the orthographic
-    setup, the default projection and DecodeSettings(top_k=5); execution is the GraspSettings
+    The network methods need ``net`` (for scene_topdown the scene-view network); setup /
+    projection / decode default to the orthographic setup, the default projection and
+    DecodeSettings(top_k=5); execution is the GraspSettings
     the picker executes with (its width margin and pre-grasp distance shape the check).
     """
     execution = execution or GraspSettings()
@@ -235,10 +303,14 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
         return AntipodalMethod(settings=antipodal or AntipodalSettings(), execution=execution,
                                max_approach_up=max_approach_up)
     views = {"ours": "entropy", "ours_topdown": "topdown", "ours_random": "random"}
-    if name not in views:
+    if name not in METHODS:
         raise ValueError(f"unknown grasp method {name!r}; choose one of {METHODS}")
     if net is None:
         raise ValueError(f"grasp method {name!r} needs the grasp network (net=...)")
+    if name == "scene_topdown":
+        return SceneGraspMethod(net=net, projection=projection or ProjectionSettings(),
+                                decode=decode or DecodeSettings(top_k=5), execution=execution,
+                                max_approach_up=max_approach_up)
     return ViewGraspMethod(
         name=name, net=net, setup=setup or OrthographicSetup(), views=views[name],
         projection=projection or ProjectionSettings(),

@@ -28,7 +28,7 @@ import numpy as np
 from mvlab.grasp.representation import Grasp2D
 from mvlab.grasp.samples import GraspSample
 from mvlab.record import Recorder, Recording
-from mvlab.record.schemas import GRASP_ATTEMPT_TOPIC, GRASP_VIEW_TOPIC
+from mvlab.record.schemas import GRASP_ATTEMPT_TOPIC, GRASP_VIEW_TOPIC, SCENE_TOPIC
 
 GRASP_DATA_DIR = "grasp_data"
 SHARD_GLOB = "shard-*.mcap"
@@ -196,6 +196,26 @@ def read_grasp_dataset(paths: Sequence[str | Path], min_positives: int = 1,
         use_unexecuted, positives, negatives, *(constants[n].pop() for n in
                                                 ("jaw_px", "pixel_size_m", "stroke_m")),
         tuple(map(Path, paths)))
+
+
+def shard_episodes(path: str | Path) -> list[tuple[int, dict, list[dict]]]:
+    """(episode, SceneSpec dict, attempt events) of each episode of one shard, in order (for
+    datasets derived from the recorded attempts, e.g. ``mvlab.episodes.scene_grasp_labels``)."""
+    scenes: dict[int, dict] = {}
+    events: dict[int, list[dict]] = {}
+    with Recording(path) as recording:
+        for message in recording.messages([SCENE_TOPIC, GRASP_ATTEMPT_TOPIC]):
+            value = dict(message.value)
+            episode = int(value.pop("episode")) if message.topic == SCENE_TOPIC else int(
+                value["episode"])
+            if message.topic == SCENE_TOPIC:
+                scenes[episode] = value
+            else:
+                events.setdefault(episode, []).append(value)
+    orphans = sorted(set(events) - set(scenes))
+    if orphans:
+        raise ValueError(f"{path}: attempts of episodes {orphans} have no /scene")
+    return [(e, scenes[e], events.get(e, [])) for e in sorted(scenes)]
 
 
 def _read_shard(path: Path) -> tuple[dict[str, np.ndarray], list[dict], dict]:

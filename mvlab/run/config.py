@@ -269,11 +269,27 @@ class TrainGraspTask:
 
 
 @dataclass
+class GraspDataSceneTask:
+    """The scene_topdown baseline's training data: the attempts of an object-view grasp dataset
+    re-projected into top-down scene views (mvlab/episodes/scene_grasp_labels.py).
+
+    data: the source as for train_grasp (a grasp_data settings hash, a shard directory or
+    file; empty: the default grasp_data settings); max_tilt_deg: attempts whose approach is
+    further than this from straight down are left out.
+    """
+
+    name: str = "grasp_data_scene"
+    data: str = ""
+    max_tilt_deg: float = 20.0
+    progress: bool = True
+
+
+@dataclass
 class GraspEvalTask:
     """Grasp evaluation, methods side by side on the same seeded scenes (paper V-D, Table III).
 
     scenario: isolated | packed | pile | clutter (protocols in mvlab/episodes/grasp_eval.py);
-    method: one of ours | ours_topdown | ours_random | antipodal, or a list of them;
+    method: one of ours | ours_topdown | ours_random | antipodal | scene_topdown, or a list;
     grasp_views: the viewpoint setup of the network methods (orthographic: the views the grasp
     network is trained on and the paper's Table III uses; recognition ``views`` do not matter);
     object_set: ycb (the directory object_root) or library_heldout (procedural-library
@@ -339,6 +355,7 @@ TASKS: dict[str, type] = {
     "offline_cv": OfflineCVTask,
     "grasp_data": GraspDataTask,
     "train_grasp": TrainGraspTask,
+    "grasp_data_scene": GraspDataSceneTask,
     "grasp_eval": GraspEvalTask,
     "clear_table": ClearTableTask,
 }
@@ -358,6 +375,8 @@ class Config:
     seed: int = 0
     cache_dir: str = "recordings/cache"  # content-hashed caches (datasets, meshes, features)
     grasp_checkpoint: str = "mvlab/models/weights/grasp_net.pt"
+    # the scene_topdown baseline's network (trained on task=grasp_data_scene's views)
+    grasp_scene_checkpoint: str = "mvlab/models/weights/grasp_net_scene.pt"
     torch_threads: int = 2
     # skip a job whose run directory holds an ok summary.json of the same config (README)
     resume: bool = False

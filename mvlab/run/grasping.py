@@ -40,7 +40,8 @@ def world_config(cfg: DictConfig, base: WorldConfig | None = None) -> WorldConfi
 
 def grasp_method(cfg: DictConfig, name: str, setup=None, **options):
     """The grasp method ``name`` (``mvlab.episodes.picking.make_method``) with the run's grasp
-    network (``grasp_checkpoint``, loaded unless the method needs none), viewpoint setup
+    network (``grasp_checkpoint``; ``grasp_scene_checkpoint`` for scene_topdown; loaded unless
+    the method needs none), viewpoint setup
     (``setup``, default the run's ``views``), projection and grasp motion settings; ``options``
     go to ``make_method``."""
     from mvlab.episodes.picking import make_method
@@ -53,6 +54,8 @@ def grasp_method(cfg: DictConfig, name: str, setup=None, **options):
         from mvlab.grasp.checkpoint import load_checkpoint
 
         torch.set_num_threads(int(cfg.torch_threads))
-        net, _, _ = load_checkpoint(cfg.grasp_checkpoint)
+        checkpoint = cfg.grasp_scene_checkpoint if name == "scene_topdown" else (
+            cfg.grasp_checkpoint)
+        net, _, _ = load_checkpoint(checkpoint)
     return make_method(name, net=net, setup=setup or viewpoint_setup_of(cfg),
                        projection=projection_of(cfg), execution=grasp_settings(cfg), **options)

@@ -1,0 +1,3 @@
+defaults:
+  - /schema/task@_here_: grasp_data_scene
+  - _self_

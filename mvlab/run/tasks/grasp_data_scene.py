@@ -1,0 +1,93 @@
+"""The scene_topdown baseline's training data: an object-view grasp dataset's recorded attempts
+re-projected into top-down scene views (``mvlab.episodes.scene_grasp_labels``).
+
+task.data names the source as ``task=train_grasp`` does (a grasp_data settings hash, a shard
+directory or file; empty: the default grasp_data settings). Each finished source shard becomes
+the shard of the same name under ``<cache_dir>/grasp_data/<hash>/``, the hash of the source's
+name and settings, the re-projection settings and the views, so a rerun converts only the
+source shards that appeared since (the source may still be growing). The summary names the
+hash to train on: ``mvlab task=train_grasp task.data=<settings_hash>``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections import Counter
+from dataclasses import asdict
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from mvlab.progress import progress_bar
+from mvlab.run.context import RunContext
+from mvlab.run.recognition import projection_of
+
+
+def scene_label_settings(cfg: DictConfig):
+    """SceneLabelSettings of the task config, the run's views and its ``sim`` group."""
+    from mvlab.episodes.scene_grasp_labels import SceneLabelSettings
+    from mvlab.run.grasping import world_config
+
+    return SceneLabelSettings(max_tilt_deg=float(cfg.task.max_tilt_deg),
+                              projection=projection_of(cfg), world=world_config(cfg))
+
+
+def dataset_settings(cfg: DictConfig, source: Path) -> dict:
+    """Everything that decides a scene-view shard's content: hashed into the dataset's name."""
+    from mvlab.episodes.scene_grasp_labels import SCENE_LABELS_VERSION
+
+    settings_file = source / "settings.json" if source.is_dir() else None
+    labels = asdict(scene_label_settings(cfg))
+    return {
+        "scene_labels_version": SCENE_LABELS_VERSION, "seed": int(cfg.seed),
+        "source": source.name,
+        "source_settings": json.loads(settings_file.read_text())
+        if settings_file is not None and settings_file.is_file() else None,
+        "max_tilt_deg": labels["max_tilt_deg"], "projection": labels["projection"],
+        "world": labels["world"],
+    }
+
+
+def run(cfg: DictConfig, ctx: RunContext) -> dict:
+    from mvlab.episodes.scene_grasp_labels import write_scene_shard
+    from mvlab.grasp.dataset import data_dir, settings_digest, shard_paths
+    from mvlab.run.tasks.train_grasp import data_source
+
+    start = time.perf_counter()
+    source = data_source(cfg, ctx)
+    sources = shard_paths(source)
+    settings_dict = dataset_settings(cfg, source)
+    digest = settings_digest(settings_dict)
+    directory = data_dir(ctx.cache_dir, digest)
+    if directory.resolve() == source.resolve():
+        raise ValueError(f"task.data={cfg.task.data!r} is a scene-view dataset already")
+    directory.mkdir(parents=True, exist_ok=True)
+    settings_file = directory / "settings.json"
+    if not settings_file.exists():
+        tmp = settings_file.with_name(f".settings.json.tmp{os.getpid()}")
+        tmp.write_text(json.dumps(settings_dict, indent=2, default=list))
+        os.replace(tmp, settings_file)
+    settings = scene_label_settings(cfg)
+    todo = [path for path in sources if not (directory / path.name).exists()]
+    counts: Counter = Counter()
+    with progress_bar(total=len(todo), desc="scene shards", unit="shard",
+                      enabled=cfg.task.progress) as bar:
+        for i, path in enumerate(todo):
+            config_text = json.dumps({**settings_dict, "source_shard": path.name}, indent=2,
+                                     default=list)
+            shard = write_scene_shard(path, directory / path.name, int(cfg.seed), settings,
+                                      config_text)
+            counts.update(shard)
+            ctx.recorder.log_event("Episode", {"episode": path.stem, "event": "end",
+                                               "shard": str(directory / path.name), **shard}, i)
+            bar.update()
+    return {
+        "settings_hash": digest, "data_dir": str(directory), "source": str(source),
+        "shards": {"source": len(sources), "written": len(todo),
+                   "cached": len(sources) - len(todo)},
+        "written": dict(counts), "max_tilt_deg": settings.max_tilt_deg,
+        "train": f"mvlab task=train_grasp task.data={digest}",
+        "seconds": time.perf_counter() - start,
+    }
