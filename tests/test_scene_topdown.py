@@ -1,8 +1,11 @@
 """The scene_topdown baseline: the top-down scene view, attempts re-projected into it (the
 dataset task=grasp_data_scene writes), and the method deciding a grasp in a real pybullet world."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from hydra import compose, initialize_config_dir
 from scipy.spatial.transform import Rotation
 
 from mvlab.episodes.picking import make_method
@@ -11,9 +14,12 @@ from mvlab.episodes.scene_grasp_labels import (
     topdown_image_grasp,
     write_scene_shard,
 )
-from mvlab.grasp.dataset import ShardWriter, read_grasp_dataset
+from mvlab.grasp.dataset import ShardWriter, read_grasp_dataset, shard_paths
 from mvlab.grasp.decode import DecodeSettings
 from mvlab.models.grasp_net import build_grasp_net
+from mvlab.run.app import CONF_DIR, run_task
+from mvlab.run.config import register_configs
+from mvlab.run.validate import SettingsError, check_settings
 from mvlab.sim.feasibility import placement_check
 from mvlab.sim.gripper import Gripper
 from mvlab.sim.objects import ObjectSpec
@@ -104,9 +110,9 @@ def two_box_scene(specs: list[ObjectSpec], table_z: float) -> SceneSpec:
                     s.source) for s, position in placed))
 
 
-def test_recorded_attempts_become_a_scene_dataset_train_grasp_reads(box_specs, tmp_path):
-    table_z = WorldConfig().table_height
-    scene = two_box_scene(box_specs, table_z)
+def write_source_shard(path: Path, scene: SceneSpec, table_z: float) -> None:
+    """An object-view shard of one episode: a vertical success and failure on the target's
+    top, and a success from the side."""
     base = {"episode": 3, "object_id": "3:target", "category": "box", "method": "analytic",
             "view": {"setup": "orthographic", "index": 2, "key": "3:target:2"}, "quality": 0.8,
             "reason": None, "scene": "packed", "u": 1.0, "v": 2.0, "angle_rad": 0.0,
@@ -121,13 +127,19 @@ def test_recorded_attempts_become_a_scene_dataset_train_grasp_reads(box_specs, t
         {**base, "attempt": 2, "outcome": "success",  # from the side: left out
          "pose": {"position": top, "orientation": [0.0, 0.7071068, 0.0, 0.7071068]}},
     ]
-    source = tmp_path / "shard-00000.mcap"
-    with ShardWriter(source, 0, "{}") as writer:
+    with ShardWriter(path, 0, "{}") as writer:
         writer.start_episode(3, scene.to_dict())
         writer.views(3, [("3:target:2", np.zeros((64, 64), np.float32))])
         for event in attempts:
             writer.attempt(event)
         writer.end_episode(3, {})
+
+
+def test_recorded_attempts_become_a_scene_dataset_train_grasp_reads(box_specs, tmp_path):
+    table_z = WorldConfig().table_height
+    scene = two_box_scene(box_specs, table_z)
+    source = tmp_path / "shard-00000.mcap"
+    write_source_shard(source, scene, table_z)
     out = tmp_path / "scene" / "shard-00000.mcap"
     out.parent.mkdir()
     counts = write_scene_shard(source, out, 0, SceneLabelSettings(), "{}")
@@ -169,6 +181,32 @@ def test_scene_topdown_decides_a_feasible_grasp_on_a_box(box_specs):
         assert placement_check(world.client, gripper, decision.position, decision.orientation,
                                decision.width_m, bodies[0], method.execution,
                                method.max_approach_up) is None
+
+
+def compose_config(*overrides: str):
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+def test_task_converts_new_source_shards_once(box_specs, tmp_path):
+    table_z = WorldConfig().table_height
+    (tmp_path / "src").mkdir()
+    write_source_shard(tmp_path / "src" / "shard-00000.mcap", two_box_scene(box_specs, table_z),
+                       table_z)
+    cfg = compose_config("task=grasp_data_scene", f"task.data={tmp_path / 'src'}",
+                         f"cache_dir={tmp_path / 'cache'}", "task.progress=false")
+    summary = run_task(cfg, tmp_path / "run1")
+    assert summary["shards"] == {"source": 1, "written": 1, "cached": 0}
+    assert summary["written"]["success"] == 1 and summary["written"]["tilted"] == 1
+    assert summary["train"] == f"mvlab task=train_grasp task.data={summary['settings_hash']}"
+    data = read_grasp_dataset(shard_paths(Path(summary["data_dir"])))
+    assert data.keys == ("3:target:scene",)
+    again = run_task(cfg, tmp_path / "run2")
+    assert again["settings_hash"] == summary["settings_hash"]
+    assert again["shards"] == {"source": 1, "written": 0, "cached": 1}
+    with pytest.raises(SettingsError, match="task.data"):
+        check_settings(compose_config("task=grasp_data_scene"))
 
 
 def test_scene_topdown_needs_its_network():

@@ -273,8 +273,8 @@ class GraspDataSceneTask:
     """The scene_topdown baseline's training data: the attempts of an object-view grasp dataset
     re-projected into top-down scene views (mvlab/episodes/scene_grasp_labels.py).
 
-    data: the source as for train_grasp (a grasp_data settings hash, a shard directory or
-    file; empty: the default grasp_data settings); max_tilt_deg: attempts whose approach is
+    data: the source (a grasp_data settings hash under cache_dir, a shard directory or
+    file); max_tilt_deg: attempts whose approach is
     further than this from straight down are left out.
     """
 

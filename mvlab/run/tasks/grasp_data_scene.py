@@ -1,8 +1,8 @@
 """The scene_topdown baseline's training data: an object-view grasp dataset's recorded attempts
 re-projected into top-down scene views (``mvlab.episodes.scene_grasp_labels``).
 
-task.data names the source as ``task=train_grasp`` does (a grasp_data settings hash, a shard
-directory or file; empty: the default grasp_data settings). Each finished source shard becomes
+task.data names the source: a grasp_data settings hash under ``<cache_dir>/grasp_data``, a
+shard directory or one shard file. Each finished source shard becomes
 the shard of the same name under ``<cache_dir>/grasp_data/<hash>/``, the hash of the source's
 name and settings, the re-projection settings and the views, so a rerun converts only the
 source shards that appeared since (the source may still be growing). The summary names the
@@ -50,13 +50,31 @@ def dataset_settings(cfg: DictConfig, source: Path) -> dict:
     }
 
 
+def validate(cfg: DictConfig) -> None:
+    """SettingsError when task.data names no source (run by the app before any work)."""
+    from mvlab.run.validate import SettingsError
+
+    if not str(cfg.task.data):
+        raise SettingsError("task.data", cfg.task.data, "name the object-view grasp dataset to "
+                            "re-project (a grasp_data settings hash, a shard directory or file)")
+
+
+def source_of(cfg: DictConfig, ctx: RunContext) -> Path:
+    """The source dataset task.data names: a settings hash under the cache, else a path."""
+    from mvlab.grasp.dataset import data_dir
+
+    data = str(cfg.task.data)
+    if data_dir(ctx.cache_dir, data).is_dir():
+        return data_dir(ctx.cache_dir, data)
+    return Path(data).expanduser()
+
+
 def run(cfg: DictConfig, ctx: RunContext) -> dict:
     from mvlab.episodes.scene_grasp_labels import write_scene_shard
     from mvlab.grasp.dataset import data_dir, settings_digest, shard_paths
-    from mvlab.run.tasks.train_grasp import data_source
 
     start = time.perf_counter()
-    source = data_source(cfg, ctx)
+    source = source_of(cfg, ctx)
     sources = shard_paths(source)
     settings_dict = dataset_settings(cfg, source)
     digest = settings_digest(settings_dict)
