@@ -3,7 +3,7 @@
     .venv/bin/python -m analysis.grasp_table recordings/grasp_table [-o grasp.md]
 
 One row per method, scenario, object set, network (the checkpoint digest the run's
-summary.json names) and viewpoint setup (task.grasp_views; for ours and ours_random, the
+summary.json names; scene_topdown's own network under scene_network) and viewpoint setup (task.grasp_views; for ours and ours_random, the
 methods it changes): success rate (#success / #attempts,
 Wilson 95% interval), first-attempt success, lifted rate (VGN's rule), objects removed /
 placed, rounds cleared and ms per decision, all recomputed from each run's /grasp/attempt and
@@ -22,7 +22,8 @@ from mvlab.episodes.grasp_eval import summarize
 from mvlab.record import Recording
 
 METHOD_LABELS = {"antipodal": "Antipodal (analytic)", "ours_topdown": "Ours (top-down)",
-                 "ours_random": "Ours (random)", "ours": "Ours"}
+                 "ours_random": "Ours (random)", "ours": "Ours",
+                 "scene_topdown": "Scene top-down (GG-CNN-style)"}
 SCENARIO_ORDER = {"isolated": 0, "packed": 1, "pile": 2, "clutter": 3}
 
 
@@ -45,12 +46,14 @@ def grasp_runs(runs: list[Path]) -> pd.DataFrame:
         if cfg["task"]["name"] != "grasp_eval":
             continue
         attempts, rounds = _records(run)
-        network = json.loads((run / "summary.json").read_text()).get("network", {}).get(
-            "digest", "-")  # the checkpoint's identity (digest), not a figure
+        summary = json.loads((run / "summary.json").read_text())
         for method, ends in rounds.items():
+            # the checkpoint's identity (digest), not a figure; scene_topdown has its own
+            network = "-" if method == "antipodal" else summary.get(
+                "scene_network" if method == "scene_topdown" else "network", {}).get(
+                "digest", "-")
             views = cfg["task"].get("grasp_views", cfg["views"]["setup"])
-            key = (method, cfg["task"]["scenario"], cfg["task"]["object_set"],
-                   "-" if method == "antipodal" else network,
+            key = (method, cfg["task"]["scenario"], cfg["task"]["object_set"], network,
                    views if method in ("ours", "ours_random") else "-")
             a, r = pooled.setdefault(key, ([], []))
             a += attempts.get(method, [])

@@ -148,11 +148,14 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                      "objects": len(objects), "rounds": rounds,
                      "grasp_views": str(getattr(cfg.task.grasp_views, "value",
                                                 cfg.task.grasp_views)), "methods": {}}
-    if any(name != "antipodal" for name in names):
-        from mvlab.record.digest import file_digest
+    from mvlab.record.digest import file_digest
 
+    if any(name not in ("antipodal", "scene_topdown") for name in names):
         summary["network"] = {"checkpoint": str(cfg.grasp_checkpoint),
                               "digest": file_digest(cfg.grasp_checkpoint)[:12]}
+    if "scene_topdown" in names:
+        summary["scene_network"] = {"checkpoint": str(cfg.grasp_scene_checkpoint),
+                                    "digest": file_digest(cfg.grasp_scene_checkpoint)[:12]}
     for k, name in enumerate(names):
         picker = make_picker(methods[name], grasp_settings(cfg))
         start = time.perf_counter()
