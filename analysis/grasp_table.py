@@ -2,12 +2,12 @@
 
     .venv/bin/python -m analysis.grasp_table recordings/grasp_table [-o grasp.md]
 
-One row per method, scenario, object set, network (the checkpoint digest the run's
-summary.json names; scene_topdown's own network under scene_network) and viewpoint setup (task.grasp_views; for ours and ours_random, the
-methods it changes): success rate (#success / #attempts,
-Wilson 95% interval), first-attempt success, lifted rate (VGN's rule), objects removed /
-placed, rounds cleared and ms per decision, all recomputed from each run's /grasp/attempt and
-/episode records. Runs of the same method, scenario, object set and checkpoint are pooled.
+One row per method, scenario, object set, network (the checkpoint digest the run's summary.json
+names; scene_topdown's own network under scene_network) and viewpoint setup (task.grasp_views;
+for ours and ours_random, the methods it changes): success rate (#success / #attempts, Wilson
+95% interval), first-attempt success, lifted rate, objects removed / placed, rounds cleared
+and ms per decision, all recomputed from each run's /grasp/attempt and /episode records. Runs
+of the same method, scenario, object set, network and views are pooled.
 """
 
 from __future__ import annotations
