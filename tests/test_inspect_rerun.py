@@ -233,6 +233,8 @@ def grasp_session(path, rng) -> None:
         rec.log_event("GraspAttempt", grasp_event(
             1, "success", {"u": 10, "v": 12, "angle_rad": np.pi / 2, "width_px": 8,
                            "jaw_px": 4}), t + 1)
+        rec.log_event("GraspAttempt", {**grasp_event(2, "failure", {}), "pose": None,
+                                       "reason": "no_grasp"}, t + 2)
 
 
 def test_grasp_session_draws_grippers_rectangles_and_q_map(tmp_path, rng):
@@ -251,6 +253,7 @@ def test_grasp_session_draws_grippers_rectangles_and_q_map(tmp_path, rng):
     assert [row[0] for row in labels] == ["slipped", "success"]
     colours = column(store, "/world/grasp", "Boxes3D:colors")
     assert colours[0][0] != colours[1][0]
+    assert len(column(store, "/world/grasp", "Clear:is_recursive")) == 1  # pose null: no grasp
     translations = column(store, "/world/grasp", "Transform3D:translation")
     assert translations[0][0] == pytest.approx([0.5, 0.0, 0.8])
     (strips,) = column(store, "/grasp/view/rectangles", "LineStrips2D:strips")

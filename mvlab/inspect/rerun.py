@@ -169,7 +169,10 @@ def _log_grasp(stream: rr.RecordingStream, event: dict) -> None:
     stream.log("events/grasp", rr.TextLog(text, level="INFO" if success else "WARN"))
     if event["outcome"] in ("success", "failure"):
         stream.log("metrics/grasp_success", rr.Scalars(1.0 if success else 0.0))
-    grasps.log_gripper(stream, f"{WORLD}/grasp", event)
+    if event.get("pose") is None:  # the method found no grasp: nothing to draw
+        stream.log(f"{WORLD}/grasp", rr.Clear(recursive=False))
+    else:
+        grasps.log_gripper(stream, f"{WORLD}/grasp", event)
 
 
 def _log_event(stream: rr.RecordingStream, message: RecordedMessage) -> None:
