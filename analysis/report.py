@@ -132,9 +132,14 @@ def approach_of(experiments: pd.DataFrame, run: str) -> str:
 
 
 def shrink_png(path: Path) -> None:
-    """Scale down a PNG another script wrote until it is under MAX_FIGURE_BYTES."""
+    """Bring a PNG another script wrote under MAX_FIGURE_BYTES: a 256-colour palette first
+    (same pixels for a plot's few colours), then scaled down while still too big."""
     from PIL import Image
 
+    if path.stat().st_size >= MAX_FIGURE_BYTES:
+        with Image.open(path) as image:
+            palette = image.convert("RGB").quantize(colors=256)
+        palette.save(path, optimize=True)
     while path.stat().st_size >= MAX_FIGURE_BYTES:
         with Image.open(path) as image:
             smaller = image.resize((int(image.width * 0.8), int(image.height * 0.8)),

@@ -142,3 +142,18 @@ def test_report_names_roots_without_runs(tmp_path):
     result = subprocess.run([sys.executable, "-m", "analysis.report", str(tmp_path), "-o",
                              str(tmp_path / "out")], cwd=REPO, capture_output=True, text=True)
     assert result.returncode == 1 and "no finished runs" in result.stderr
+
+
+def test_a_figure_over_the_limit_is_brought_under_it(tmp_path):
+    import numpy as np
+
+    from analysis.report import MAX_FIGURE_BYTES, shrink_png
+
+    rng = np.random.default_rng(0)
+    path = tmp_path / "big.png"
+    Image.fromarray(rng.integers(0, 256, (600, 800, 3), dtype=np.uint8)).save(path)
+    assert path.stat().st_size > MAX_FIGURE_BYTES
+    shrink_png(path)
+    assert path.stat().st_size < MAX_FIGURE_BYTES
+    with Image.open(path) as image:
+        assert image.format == "PNG" and image.width >= 200
