@@ -6,6 +6,7 @@ driving the system browser: no browser download). The screenshot is kept as a te
 """
 
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -75,3 +76,16 @@ def test_web_viewer_draws_the_recording(tmp_path):
     finally:
         viewer.terminate()
         viewer.wait(timeout=20)
+    port = int(url.split("http://127.0.0.1:", 1)[1].split("/", 1)[0])
+    assert _port_closed(port, timeout_s=5.0), f"the web viewer still serves port {port}"
+
+
+def _port_closed(port: int, timeout_s: float) -> bool:
+    """Whether nothing accepts connections on 127.0.0.1:port within ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with socket.socket() as probe:
+            if probe.connect_ex(("127.0.0.1", port)) != 0:
+                return True
+        time.sleep(0.2)
+    return False

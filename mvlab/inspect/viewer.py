@@ -7,7 +7,9 @@ opens as it is.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -84,7 +86,10 @@ def view(file: str | Path, *, web: bool = False, web_port: int = WEB_VIEWER_PORT
             return subprocess.run(command, check=False).returncode
         web_port, grpc_port = web_port or free_port(), grpc_port or free_port()
         command += ["--serve-web", "--web-viewer-port", str(web_port), "--port", str(grpc_port)]
-        process = subprocess.Popen(command)
+        # its own process group: `python -m rerun` starts the viewer binary as a child, and
+        # both must end with this command (SIGTERM included), not linger serving the port
+        process = subprocess.Popen(command, start_new_session=True)
+        previous = signal.signal(signal.SIGTERM, _exit_on_sigterm)
         try:
             _wait_for_port(web_port, process, START_TIMEOUT_S)
             announce(f"rerun web viewer for {file}: open {web_viewer_url(web_port, grpc_port)}")
@@ -92,6 +97,29 @@ def view(file: str | Path, *, web: bool = False, web_port: int = WEB_VIEWER_PORT
         except KeyboardInterrupt:
             return 0
         finally:
-            if process.poll() is None:
-                process.terminate()
-                process.wait(timeout=10)
+            signal.signal(signal.SIGTERM, previous)
+            _stop_group(process)
+
+
+def _exit_on_sigterm(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
+def _stop_group(process: subprocess.Popen, timeout_s: float = 10.0) -> None:
+    """SIGTERM the viewer's process group, SIGKILL what is left of it after ``timeout_s``."""
+    try:
+        os.killpg(process.pid, signal.SIGTERM)
+    except ProcessLookupError:
+        return
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        process.poll()
+        try:
+            os.killpg(process.pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+
