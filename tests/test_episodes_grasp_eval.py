@@ -15,6 +15,7 @@ from mvlab.run.config import register_configs
 from mvlab.run.tasks.grasp_eval import summary_from_recording
 from mvlab.run.validate import SettingsError, check_settings
 from mvlab.sim.feasibility import Infeasible, placement_check
+from mvlab.sim.grasp_execution import BasketRegion, execute_grasp
 from mvlab.sim.gripper import Gripper
 from mvlab.sim.objects import ObjectSpec
 from mvlab.sim.world import World
@@ -95,7 +96,7 @@ def test_antipodal_baseline_grasps_an_isolated_box(boxes):
     assert result.cleared and attempt["pose"] is not None
 
 
-def test_feasibility_rejects_from_below_and_a_neighbour(boxes):
+def test_feasibility_rejects_from_below_and_a_neighbour_a_miss_is_not_lifted(boxes):
     with World() as world:
         z = world.table_top_z
         target = world.load_object(boxes[0], (0.55, 0.0, z + 0.035))
@@ -113,6 +114,10 @@ def test_feasibility_rejects_from_below_and_a_neighbour(boxes):
         assert placement_check(world.client, gripper, grasp, along_y, 0.05, target) == \
             Infeasible.BLOCKED_AT_GRASP
         assert gripper.pose()[0][2] > 2.0  # parked again
+        basket = BasketRegion.from_aabb(world.baskets[0].inner_aabb)
+        missed = execute_grasp(world.client, gripper, grasp + [0.0, -0.12, 0.0], down, 0.05,
+                               target, basket)
+        assert missed.reason == "nothing_grasped" and not missed.lifted
 
 
 def test_wilson_interval():
