@@ -34,14 +34,15 @@ bench: $(STAMP)
 		OMP_WAIT_POLICY=PASSIVE $(BIN)/python $$b --json recordings/bench/$$name.json || exit 1; \
 	done
 
-# Grasp labels verified in simulation (two processes on disjoint shards of the cache; re-running
-# resumes), then the grasp network trained on them and shipped. Grasp views of the orthographic
-# setup, as the shipped network was made. Takes about an hour on 2 cores.
+# Dense grasp labels on the full simulated geometry, a sample verified by lift tests (two
+# processes on disjoint shards of the cache; re-running resumes), then the grasp network trained
+# on them and shipped. Sphere grasp views (the default views when the shipped network was made).
+# The shipped network used the 48 shards below (192 episodes, about an hour on 2 shared cores).
 grasp-model: $(STAMP)
-	$(BIN)/mvlab task=grasp_data views=orthographic task.shard_stop=100 & \
-	$(BIN)/mvlab task=grasp_data views=orthographic task.shard_start=100 & \
+	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_stop=22 & \
+	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_start=100 task.shard_stop=126 & \
 	wait
-	$(BIN)/mvlab task=train_grasp views=orthographic task.output=mvlab/models/weights/grasp_net.pt
+	$(BIN)/mvlab task=train_grasp views=sphere task.epochs=30 task.learning_rate=0.001 torch_threads=1 task.output=mvlab/models/weights/grasp_net.pt
 
 # The grasp evaluation table of the README (paper Table III plus pile and clutter rows): every
 # method x scenario on the YCB set, orthographic views as in the paper, a Hydra sweep running two

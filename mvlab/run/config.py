@@ -231,7 +231,7 @@ class GraspDataTask:
     executed_invalid: int = 2
     record_min_score: float = 0.3
     max_approach_up: float = 0.2
-    episodes_per_shard: int = 10
+    episodes_per_shard: int = 4
     shards: int = 200
     shard_start: int = 0
     shard_stop: int | None = None
