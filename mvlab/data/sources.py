@@ -20,6 +20,7 @@ from typing import Protocol
 import numpy as np
 
 from mvlab.data.pcd import DatasetError, PcdDataset, PcdError, PcdSample, unusable_view
+from mvlab.record.digest import file_digest
 
 log = logging.getLogger(__name__)
 
@@ -46,15 +47,6 @@ class ViewSource(Protocol):
     def labels(self) -> list[tuple[str, str, str]]:
         """(category, instance_id, view_id) of every view, in iteration order, without loading."""
         ...
-
-
-def file_digest(path: Path, chunk: int = 1 << 22) -> str:
-    """SHA-256 (first 32 hex digits) of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        while block := f.read(chunk):
-            h.update(block)
-    return h.hexdigest()[:32]
 
 
 class RecordedViews:

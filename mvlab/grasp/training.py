@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 from torch.nn import functional as F
-from tqdm import tqdm
 
 from mvlab.grasp.augment import AugmentSettings, random_augmentation
 from mvlab.grasp.decode import DecodeSettings, decode_grasps
@@ -28,6 +27,7 @@ from mvlab.grasp.metrics import success_rate
 from mvlab.grasp.representation import Grasp2D
 from mvlab.grasp.samples import GraspSample
 from mvlab.models.grasp_net import GraspNet, GraspNetOutput
+from mvlab.progress import progress_bar
 
 HUBER_DELTA = 1.0
 
@@ -155,7 +155,8 @@ def train_grasp_net(
     val_rates: list[float] = []
     strict_rates: list[float] = []
     best_epoch, best_state = -1, None
-    epochs = tqdm(range(settings.epochs), desc="grasp-net", disable=not settings.progress)
+    epochs = progress_bar(range(settings.epochs), desc="grasp-net", unit="epoch",
+                          enabled=settings.progress)
     for _ in epochs:
         model.train()
         order = train_idx[torch.randperm(len(train_idx), generator=shuffle).numpy()]
