@@ -117,7 +117,7 @@ def test_train_grasp_writes_a_loadable_checkpoint_and_summary(grasp_data, tmp_pa
 def test_train_grasp_defaults_to_the_default_grasp_data_settings(tmp_path):
     from mvlab.grasp.dataset import data_dir, settings_digest
     from mvlab.run.context import RunContext
-    from mvlab.run.tasks.grasp_data import dataset_settings
+    from mvlab.run.grasping import dataset_settings
     from mvlab.run.tasks.train_grasp import data_source
 
     ctx = RunContext(tmp_path, None, tmp_path / "cache", 0)

@@ -1,4 +1,6 @@
-"""The simulated gripper, grasp motion and object physics of a run, from ``cfg.sim``.
+"""The simulated gripper, grasp motion and object physics of a run, from ``cfg.sim``, and the
+grasp labelling settings (with the hashed dataset settings) that grasp_data writes and
+train_grasp looks up.
 
 Every task that grasps (grasp_data, grasp_eval, clear_table) builds them here, so one setting
 changes them all; anything ``cfg.sim`` does not name keeps the simulator's defaults.
@@ -6,7 +8,7 @@ changes them all; anything ``cfg.sim`` does not name keeps the simulator's defau
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import asdict, replace
 
 from omegaconf import DictConfig
 
@@ -59,3 +61,39 @@ def grasp_method(cfg: DictConfig, name: str, setup=None, **options):
         net, _, _ = load_checkpoint(checkpoint)
     return make_method(name, net=net, setup=setup or viewpoint_setup_of(cfg),
                        projection=projection_of(cfg), execution=grasp_settings(cfg), **options)
+
+
+def labelling_settings(cfg: DictConfig):
+    """LabellingSettings of a grasp_data task config, the run's views and its ``sim`` group."""
+    from mvlab.episodes.grasp_labelling import LabellingSettings
+    from mvlab.run.recognition import projection_of, viewpoint_setup_of
+
+    t = cfg.task
+    return LabellingSettings(
+        setup=viewpoint_setup_of(cfg), projection=projection_of(cfg),
+        scene_weights=tuple((str(k), float(w)) for k, w in t.scene_weights.items()),
+        isolated_objects=t.isolated_objects, crowded_objects=tuple(t.crowded_objects),
+        scene_redraws=t.scene_redraws, pixel_step=t.pixel_step, angles=t.angles,
+        executed_valid=t.executed_valid, executed_invalid=t.executed_invalid,
+        record_min_score=float(t.record_min_score), max_approach_up=t.max_approach_up,
+        gripper=gripper_geometry(cfg), execution=grasp_settings(cfg), world=world_config(cfg))
+
+
+def dataset_settings(cfg: DictConfig) -> dict:
+    """Everything that decides a shard's content (not the shard count or range): hashed."""
+    from mvlab.episodes.grasp_labelling import LABELLING_VERSION
+    from mvlab.sim.library import LIBRARY_VERSION
+
+    settings = labelling_settings(cfg)
+    labelling = asdict(settings)
+    labelling["setup"] = {"name": settings.setup.name, **labelling["setup"]}
+    categories = cfg.dataset.categories
+    return {
+        "labelling_version": LABELLING_VERSION, "library_version": LIBRARY_VERSION,
+        "seed": int(cfg.seed), "episodes_per_shard": int(cfg.task.episodes_per_shard),
+        "object_sets": [str(s) for s in cfg.task.object_sets],
+        "library": {"categories": categories if isinstance(categories, int) else list(categories),
+                    "instances_per_category": int(cfg.dataset.instances_per_category),
+                    "seed": int(cfg.dataset.seed)},
+        "labelling": labelling,
+    }

@@ -17,54 +17,17 @@ import json
 import os
 import time
 from collections import Counter
-from dataclasses import asdict
 from pathlib import Path
 
 from omegaconf import DictConfig
 
 from mvlab.progress import progress_bar
 from mvlab.run.context import RunContext
+from mvlab.run.grasping import dataset_settings, labelling_settings
 from mvlab.run.objects import resolve_object_set
-from mvlab.run.recognition import projection_of, viewpoint_setup_of
 
 EVALUATION_ONLY = ("ycb",)  # object sets kept out of training data (folder names)
 STAT_NAMES = ("episodes", "views", "attempts", "successes", "labels")
-
-
-def labelling_settings(cfg: DictConfig):
-    """LabellingSettings of a grasp_data task config, the run's views and its ``sim`` group."""
-    from mvlab.episodes.grasp_labelling import LabellingSettings
-    from mvlab.run.grasping import grasp_settings, gripper_geometry, world_config
-
-    t = cfg.task
-    return LabellingSettings(
-        setup=viewpoint_setup_of(cfg), projection=projection_of(cfg),
-        scene_weights=tuple((str(k), float(w)) for k, w in t.scene_weights.items()),
-        isolated_objects=t.isolated_objects, crowded_objects=tuple(t.crowded_objects),
-        scene_redraws=t.scene_redraws, pixel_step=t.pixel_step, angles=t.angles,
-        executed_valid=t.executed_valid, executed_invalid=t.executed_invalid,
-        record_min_score=float(t.record_min_score), max_approach_up=t.max_approach_up,
-        gripper=gripper_geometry(cfg), execution=grasp_settings(cfg), world=world_config(cfg))
-
-
-def dataset_settings(cfg: DictConfig) -> dict:
-    """Everything that decides a shard's content (not the shard count or range): hashed."""
-    from mvlab.episodes.grasp_labelling import LABELLING_VERSION
-    from mvlab.sim.library import LIBRARY_VERSION
-
-    settings = labelling_settings(cfg)
-    labelling = asdict(settings)
-    labelling["setup"] = {"name": settings.setup.name, **labelling["setup"]}
-    categories = cfg.dataset.categories
-    return {
-        "labelling_version": LABELLING_VERSION, "library_version": LIBRARY_VERSION,
-        "seed": int(cfg.seed), "episodes_per_shard": int(cfg.task.episodes_per_shard),
-        "object_sets": [str(s) for s in cfg.task.object_sets],
-        "library": {"categories": categories if isinstance(categories, int) else list(categories),
-                    "instances_per_category": int(cfg.dataset.instances_per_category),
-                    "seed": int(cfg.dataset.seed)},
-        "labelling": labelling,
-    }
 
 
 def training_objects(cfg: DictConfig, ctx: RunContext) -> list:

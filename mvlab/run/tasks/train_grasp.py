@@ -27,7 +27,7 @@ def data_source(cfg: DictConfig, ctx: RunContext) -> Path:
     """The dataset task.data names: a settings hash, a path, or (empty) the default settings."""
     from mvlab.grasp.dataset import data_dir, settings_digest
     from mvlab.run.config import GraspDataTask
-    from mvlab.run.tasks.grasp_data import dataset_settings
+    from mvlab.run.grasping import dataset_settings
 
     data = str(cfg.task.data)
     if not data:
