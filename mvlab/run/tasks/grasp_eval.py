@@ -13,8 +13,8 @@ import time
 from pathlib import Path
 
 from omegaconf import DictConfig, ListConfig
-from tqdm import tqdm
 
+from mvlab.progress import progress_bar
 from mvlab.run.context import RunContext
 
 DEFAULT_ROUNDS = {"isolated": 10, "packed": 25, "pile": 25, "clutter": 10}
@@ -160,8 +160,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         picker = make_picker(methods[name], grasp_settings(cfg))
         start = time.perf_counter()
         attempts, ends = [], []
-        for r in tqdm(range(rounds), desc=f"{name} {settings.scenario}", unit="round",
-                      disable=not cfg.task.progress):
+        for r in progress_bar(range(rounds), desc=f"{name} {settings.scenario}", unit="round",
+                              enabled=cfg.task.progress):
             result = run_round(picker, name, objects, settings, ctx.seed, r, ctx.recorder,
                                k * METHOD_NS)
             attempts += result.attempts
