@@ -290,8 +290,9 @@ class GraspEvalTask:
 
     scenario: isolated | packed | pile | clutter (protocols in mvlab/episodes/grasp_eval.py);
     method: one of ours | ours_topdown | ours_random | antipodal | scene_topdown, or a list;
-    grasp_views: the viewpoint setup of the network methods (orthographic: the views the grasp
-    network is trained on and the paper's Table III uses; recognition ``views`` do not matter);
+    grasp_views: the viewpoint setup of the network methods (orthographic: the paper's; the
+    shipped network was trained on sphere grasp views, README "Grasp evaluation" has both;
+    recognition ``views`` do not matter);
     object_set: ycb (the directory object_root) or library_heldout (procedural-library
     instances grasp_data never trains on: indices [dataset.instances_per_category, + heldout_
     instances) of every category); rounds: None = the scenario's default (isolated 10 per
@@ -328,8 +329,8 @@ class ClearTableTask:
     name order); teach_views: views of other instances the user teaches each category with;
     ask_below: the robot asks when its confidence (posterior margin of the top two categories,
     [0, 1]) is below it; method: the grasp method (``mvlab.episodes.picking``); grasp_views:
-    its viewpoint setup (the grasp network is trained on orthographic grasp views; recognition
-    uses ``views``).
+    its viewpoint setup (the paper's orthographic; the shipped network was trained on sphere
+    grasp views; recognition uses ``views``).
     """
 
     name: str = "clear_table"
