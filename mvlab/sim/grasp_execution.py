@@ -240,12 +240,7 @@ def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarr
         if gripper.bodies_in_contact() - {object_id}:
             return GraspFailure.COLLISION_ON_APPROACH
 
-    gripper.command_width(0.0, settings.grip_force_n)
-    for i in range(clock.n_steps(settings.close_time_s)):
-        clock.step()
-        if i >= MIN_CLOSE_STEPS and gripper.finger_speed() < settings.close_stall_speed_m_s:
-            break
-    if not all(gripper.fingers_touching(object_id)):
+    if not _close(clock, gripper, object_id, settings):
         return GraspFailure.NOTHING_GRASPED
 
     lift_top = pos + np.array([0.0, 0.0, settings.lift_height_m])
@@ -267,6 +262,16 @@ def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarr
             break
     in_basket = basket.contains(*object_aabb(client, object_id))
     return None if in_basket else GraspFailure.MISSED_BASKET
+
+
+def _close(clock: _Clock, gripper: Gripper, object_id: int, settings: GraspSettings) -> bool:
+    """Close with the force limit until the fingers stall; whether both touch the object."""
+    gripper.command_width(0.0, settings.grip_force_n)
+    for i in range(clock.n_steps(settings.close_time_s)):
+        clock.step()
+        if i >= MIN_CLOSE_STEPS and gripper.finger_speed() < settings.close_stall_speed_m_s:
+            break
+    return all(gripper.fingers_touching(object_id))
 
 
 def _carry(clock: _Clock, gripper: Gripper, start: np.ndarray, end: np.ndarray, orn: np.ndarray,
@@ -346,12 +351,7 @@ def _run_lift(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarray,
     if gripper.bodies_in_contact():
         return GraspFailure.COLLISION_ON_APPROACH
     start_z = float(object_aabb(client, object_id)[0][2])
-    gripper.command_width(0.0, settings.grip_force_n)
-    for i in range(clock.n_steps(settings.close_time_s)):
-        clock.step()
-        if i >= MIN_CLOSE_STEPS and gripper.finger_speed() < settings.close_stall_speed_m_s:
-            break
-    if not all(gripper.fingers_touching(object_id)):
+    if not _close(clock, gripper, object_id, settings):
         return GraspFailure.NOTHING_GRASPED
     top = pos + np.array([0.0, 0.0, lift.lift_height_m])
     waypoints = [pos, top]
