@@ -161,3 +161,21 @@ def test_missing_object_root_is_a_clear_error(tmp_path):
     bad_method = compose_config("task=grasp_eval", "task.method=[ours,grasp_everything]")
     with pytest.raises(SettingsError, match="task.method=grasp_everything: choose from ours"):
         check_settings(bad_method)
+
+
+def test_network_attempts_record_their_grasp_view_and_q_map(box_root, tmp_path):
+    cfg = compose_config("task=grasp_eval", "task.scenario=pile", "task.rounds=1",
+                         "task.method=[ours]", f"task.object_root={box_root}",
+                         "task.progress=false", "task.record_frames=false", "seed=2")
+    run_task(cfg, tmp_path)
+    with Recording(tmp_path / "session.mcap") as rec:
+        attempts = {m.log_time: m.value for m in rec.messages("/grasp/attempt")}
+        views = {m.log_time: m for m in rec.messages("/grasp/view")}
+        maps = {m.log_time: m for m in rec.messages("/grasp/quality")}
+    decided = {t for t, a in attempts.items() if a["pose"] is not None}
+    assert decided and set(views) == set(maps) == decided
+    for t in decided:
+        key = attempts[t]["view"]["key"]
+        assert views[t].frame_id == maps[t].frame_id == key
+        assert views[t].value.shape == maps[t].value.shape == (64, 64)
+        assert 0.0 <= float(maps[t].value.min()) and float(maps[t].value.max()) <= 1.0

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mvlab.episodes.picking import NO_GRASP, Picker, PickResult
+from mvlab.record.schemas import GRASP_QUALITY_TOPIC, GRASP_VIEW_TOPIC
 from mvlab.sim.grasp_execution import BasketRegion
 from mvlab.sim.gripper import Gripper, GripperGeometry
 from mvlab.sim.objects import ObjectSpec
@@ -164,6 +165,16 @@ class RoundResult:
                 "successes": successes}
 
 
+def log_grasp_view(recorder, decision, t: int) -> None:
+    """The grasp view a network decided on (/grasp/view) and its Q map (/grasp/quality), at the
+    attempt's log_time with the attempt's view key as frame_id; nothing for other methods."""
+    if decision is None or decision.view_depth is None:
+        return
+    key = str(decision.view.get("key"))
+    recorder.log_depth(decision.view_depth, t, topic=GRASP_VIEW_TOPIC, frame_id=key)
+    recorder.log_depth(decision.quality_map, t, topic=GRASP_QUALITY_TOPIC, frame_id=key)
+
+
 def attempt_event(method: str, scenario: str, round_index: int, attempt: int,
                   spec: ObjectSpec, result: PickResult) -> dict:
     """The ``mvlab.GraspAttempt`` payload of one attempt (pose None: no grasp was found)."""
@@ -225,6 +236,7 @@ def run_round(picker: Picker, method: str, objects: Sequence[ObjectSpec],
             attempts.append(event)
             if recorder is not None:
                 recorder.log_event("GraspAttempt", event, t)
+                log_grasp_view(recorder, result.decision, t)
             if result.success:
                 world.remove_object(target)
                 removed += 1

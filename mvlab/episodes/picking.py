@@ -66,7 +66,8 @@ class GraspDecision:
     method asks for (before the execution's margin and clamp); quality the method's score in
     [0, 1]; view {"setup", "index", "key"} the view it came from (index/key None when none);
     image_grasp {"u", "v", "angle", "width"} pixels / radians in that view, or None; seconds
-    the wall time of the decision.
+    the wall time of the decision; view_depth (k, k) the normalised depth view and quality_map
+    (k, k) the network's Q map on it, where a network chose the grasp (else None).
     """
 
     position: np.ndarray
@@ -76,6 +77,8 @@ class GraspDecision:
     view: dict
     image_grasp: dict | None
     seconds: float
+    view_depth: np.ndarray | None = None
+    quality_map: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -176,18 +179,19 @@ class ViewGraspMethod:
             if found is not None:
                 key = f"{index}{'-flipped' if flipped[index] else ''}"
                 return _decision(*found, {"setup": setup_name, "index": int(index), "key": key},
-                                 start)
+                                 batch.depth[index], start)
         return None
 
 
 def first_feasible_grasp(net: GraspNet, decode: DecodeSettings, execution: GraspSettings,
                          max_approach_up: float, world: World, gripper: Gripper, body: int,
                          batch: ViewBatch, index: int, keep: np.ndarray | None = None
-                         ) -> tuple[Grasp2D, np.ndarray, Grasp6D] | None:
+                         ) -> tuple[Grasp2D, np.ndarray, Grasp6D, np.ndarray] | None:
     """The network's decoded grasps of view ``index`` lifted to the world (nearest visible
     surface, ``execution.grasp_depth_m`` further along the approach, backed off the table),
     in order of quality: the first feasible one as (image grasp, pads' position (3,) metres,
-    world grasp), or None. ``keep`` (k, k) bool: pixels where grasps may lie (None: all)."""
+    world grasp, the view's Q map (k, k)), or None. ``keep`` (k, k) bool: pixels where grasps
+    may lie (None: all)."""
     maps, _ = predict_grasp_maps(net, batch.depth[index : index + 1])
     view_maps = maps[0] if keep is None else replace(maps[0], quality=maps[0].quality * keep)
     image_grasps = decode_grasps(view_maps, net.config.max_width_px, decode)
@@ -204,17 +208,18 @@ def first_feasible_grasp(net: GraspNet, decode: DecodeSettings, execution: Grasp
             rotation[None], gripper.geometry, world.table_top_z)[0]
         if placement_check(world.client, gripper, position, world_grasp.quaternion,
                            world_grasp.width, body, execution, max_approach_up) is None:
-            return g, position, world_grasp
+            return g, position, world_grasp, view_maps.quality
     return None
 
 
-def _decision(g: Grasp2D, position: np.ndarray, world_grasp: Grasp6D, view: dict,
-              start: float) -> GraspDecision:
+def _decision(g: Grasp2D, position: np.ndarray, world_grasp: Grasp6D, quality_map: np.ndarray,
+              view: dict, view_depth: np.ndarray, start: float) -> GraspDecision:
     return GraspDecision(
         position=position, orientation=world_grasp.quaternion,
         width_m=float(world_grasp.width), quality=float(world_grasp.quality), view=view,
         image_grasp={"u": g.u, "v": g.v, "angle": g.angle, "width": g.width},
-        seconds=time.perf_counter() - start)
+        seconds=time.perf_counter() - start, view_depth=np.asarray(view_depth, np.float32),
+        quality_map=np.asarray(quality_map, np.float32))
 
 
 @dataclass
@@ -255,7 +260,8 @@ class SceneGraspMethod:
                                      keep=target.depth[0] > 0)
         if found is None:
             return None
-        return _decision(*found, {"setup": self.name, "index": 0, "key": "scene"}, start)
+        return _decision(*found, {"setup": self.name, "index": 0, "key": "scene"},
+                         batch.depth[0], start)
 
 
 @dataclass
