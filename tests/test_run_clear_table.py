@@ -41,6 +41,10 @@ def test_clear_table_session_replays_and_reproduces(tmp_path):
         topics = set(rec.topics())
         teach = [m.value for m in rec.messages("/interaction") if m.value["action"] == "teach"]
         scene = next(m.value for m in rec.messages("/scene"))
+        decided = {m.log_time for m in rec.messages("/grasp/attempt") if m.value["pose"]}
+        grasp_views = {m.log_time for m in rec.messages("/grasp/view")}
+        q_maps = {m.log_time for m in rec.messages("/grasp/quality")}
+    assert grasp_views == q_maps == decided  # the network's view and Q map of each attempt
     assert {"/camera/rgb", "/camera/depth", "/objects/cloud", "/objects/info", "/interaction",
             "/grasp/attempt", "/scene", "/episode"} <= topics
     assert len(teach) == 3 * 2

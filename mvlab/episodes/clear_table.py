@@ -39,7 +39,14 @@ from typing import Protocol
 
 import numpy as np
 
-from mvlab.episodes.picking import NO_GRASP, GraspDecision, GraspMethod, Picker, PickResult
+from mvlab.episodes.picking import (
+    NO_GRASP,
+    GraspDecision,
+    GraspMethod,
+    Picker,
+    PickResult,
+    log_grasp_view,
+)
 from mvlab.learn import CategoryModel
 from mvlab.models.recognition import RecognitionPipeline
 from mvlab.sim.grasp_execution import BasketRegion
@@ -482,6 +489,8 @@ def run_round(table: Table, recogniser: Recogniser, teach: Sequence[TeachView],
                               recognition.predicted if recognition else None, label, side,
                               baskets[truth])
         log.event("GraspAttempt", event, t + ATTEMPT_OFFSET_NS)
+        if log.recorder is not None:
+            log_grasp_view(log.recorder, result.decision, t + ATTEMPT_OFFSET_NS)
         decisions.append(Decision.of(target, recognition, asked, side, result))
         attempts += 1
         objects[target]["attempts"] += 1

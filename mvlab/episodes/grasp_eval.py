@@ -31,8 +31,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from mvlab.episodes.picking import NO_GRASP, Picker, PickResult
-from mvlab.record.schemas import GRASP_QUALITY_TOPIC, GRASP_VIEW_TOPIC
+from mvlab.episodes.picking import NO_GRASP, Picker, PickResult, log_grasp_view
 from mvlab.sim.grasp_execution import BasketRegion
 from mvlab.sim.gripper import Gripper, GripperGeometry
 from mvlab.sim.objects import ObjectSpec
@@ -163,16 +162,6 @@ class RoundResult:
                 "placed": self.placed, "removed": self.removed, "lost": self.lost,
                 "cleared": self.cleared, "attempts": len(self.attempts),
                 "successes": successes}
-
-
-def log_grasp_view(recorder, decision, t: int) -> None:
-    """The grasp view a network decided on (/grasp/view) and its Q map (/grasp/quality), at the
-    attempt's log_time with the attempt's view key as frame_id; nothing for other methods."""
-    if decision is None or decision.view_depth is None:
-        return
-    key = str(decision.view.get("key"))
-    recorder.log_depth(decision.view_depth, t, topic=GRASP_VIEW_TOPIC, frame_id=key)
-    recorder.log_depth(decision.quality_map, t, topic=GRASP_QUALITY_TOPIC, frame_id=key)
 
 
 def attempt_event(method: str, scenario: str, round_index: int, attempt: int,

@@ -40,6 +40,7 @@ from mvlab.grasp.decode import DecodeSettings, decode_grasps
 from mvlab.grasp.inference import predict_grasp_maps
 from mvlab.grasp.representation import Grasp2D, Grasp6D, grasp_to_world, metric_depth_image
 from mvlab.models.grasp_net import GraspNet
+from mvlab.record.schemas import GRASP_QUALITY_TOPIC, GRASP_VIEW_TOPIC
 from mvlab.sim.feasibility import MAX_APPROACH_UP, placement_check
 from mvlab.sim.grasp_execution import BasketRegion, GraspSettings, execute_grasp
 from mvlab.sim.gripper import Gripper, clear_of_floor
@@ -103,6 +104,16 @@ class GraspMethod(Protocol):
 
 Picker = Callable[[World, Gripper, int, ObjectCloud, BasketRegion, np.random.Generator],
                   PickResult]
+
+
+def log_grasp_view(recorder, decision: GraspDecision | None, t: int) -> None:
+    """The grasp view a network decided on (/grasp/view) and its Q map (/grasp/quality), at the
+    attempt's log_time with the attempt's view key as frame_id; nothing for other methods."""
+    if decision is None or decision.view_depth is None:
+        return
+    key = str(decision.view.get("key"))
+    recorder.log_depth(decision.view_depth, t, topic=GRASP_VIEW_TOPIC, frame_id=key)
+    recorder.log_depth(decision.quality_map, t, topic=GRASP_QUALITY_TOPIC, frame_id=key)
 
 
 def make_picker(method: GraspMethod, settings: GraspSettings | None = None) -> Picker:
