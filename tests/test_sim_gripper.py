@@ -199,18 +199,6 @@ def test_body_matches_geometry():
     assert right[1, 2] - palm[1, 2] == pytest.approx(geometry.finger_depth_m, abs=1e-6)
 
 
-def test_points_between_fingers_uses_width_and_pad_extent():
-    geometry = GripperGeometry()
-    points = np.array([[0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [0.0, 0.02, 0.0], [0.0, 0.0, 0.03],
-                       [0.05, 0.0, 0.0]])
-    np.testing.assert_array_equal(geometry.points_between_fingers(points, 0.05),
-                                  [True, True, False, False, False])
-    np.testing.assert_array_equal(geometry.points_between_fingers(points, 0.03),
-                                  [True, False, False, False, False])
-    with pytest.raises(ValueError, match="shape"):
-        geometry.points_between_fingers(np.zeros((3, 2)), 0.05)
-
-
 def test_bad_inputs_raise_clear_errors(world):
     client, basket = world
     gripper = Gripper(client)

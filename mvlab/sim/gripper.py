@@ -70,20 +70,6 @@ class GripperGeometry:
             raise ValueError(f"gripper width must be finite metres, got {width_m}")
         return float(np.clip(width_m, 0.0, self.stroke_m))
 
-    def points_between_fingers(self, points: np.ndarray, width_m: float) -> np.ndarray:
-        """Mask of points (N, 3), grasp frame, metres, inside the closing region at an opening.
-
-        The region is the box swept by the pads' inner faces: |x| <= width/2, |y| <= pad
-        width/2, |z| <= pad length/2. Label synthesis counts object points with it.
-        """
-        pts = np.asarray(points, dtype=float)
-        if pts.ndim != 2 or pts.shape[1] != 3:
-            raise ValueError(f"points must have shape (N, 3), got {pts.shape}")
-        half = np.array([self.clamp_width(width_m) / 2, self.pad_width_m / 2,
-                         self.pad_length_m / 2])
-        return np.all(np.abs(pts) <= half, axis=1)
-
-
     def corners(self, width_m: float) -> np.ndarray:
         """(16, 3) grasp-frame corners (metres) of both fingers opened to width_m and the palm."""
         half = self.clamp_width(width_m) / 2
