@@ -19,17 +19,8 @@ from mvlab.sim.grasp_execution import BasketRegion, execute_grasp
 from mvlab.sim.gripper import Gripper
 from mvlab.sim.objects import ObjectSpec
 from mvlab.sim.world import World
+from tests.box_urdf import write_box_urdf
 
-BOX_URDF = """<?xml version="1.0"?>
-<robot name="{name}">
-  <link name="base">
-    <inertial><mass value="0.15"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0"
-      izz="1e-4"/></inertial>
-    <visual><geometry><box size="{x} {y} {z}"/></geometry></visual>
-    <collision><geometry><box size="{x} {y} {z}"/></geometry></collision>
-  </link>
-</robot>
-"""
 SIZES = {"box_a": (0.05, 0.04, 0.07), "box_b": (0.06, 0.05, 0.05), "box_c": (0.045, 0.045, 0.09),
          "box_d": (0.05, 0.03, 0.06), "box_e": (0.04, 0.04, 0.05)}
 
@@ -40,7 +31,7 @@ def box_root(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("boxes")
     for name, (x, y, z) in SIZES.items():
         (root / name).mkdir()
-        (root / name / f"{name}.urdf").write_text(BOX_URDF.format(name=name, x=x, y=y, z=z))
+        write_box_urdf(root / name / f"{name}.urdf", name, (x, y, z))
     return root
 
 

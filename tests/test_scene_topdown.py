@@ -28,18 +28,9 @@ from mvlab.sim.scenes import SceneObject, SceneSpec
 from mvlab.sim.world import World, WorldConfig
 from mvlab.views import ProjectionSettings
 from mvlab.views.scene import scene_topdown_view
+from tests.box_urdf import write_box_urdf
 
 PIXEL_M = 0.45 / 64
-BOX_URDF = """<?xml version="1.0"?>
-<robot name="{name}">
-  <link name="base">
-    <inertial><mass value="0.15"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0"
-      izz="1e-4"/></inertial>
-    <visual><geometry><box size="{x} {y} {z}"/></geometry></visual>
-    <collision><geometry><box size="{x} {y} {z}"/></geometry></collision>
-  </link>
-</robot>
-"""
 
 
 def square(centre_xy, top_z, half_m=0.02, step_m=0.002) -> np.ndarray:
@@ -98,7 +89,7 @@ def box_specs(tmp_path_factory) -> list[ObjectSpec]:
     specs = []
     for name, size in {"target": (0.05, 0.04, 0.06), "neighbour": (0.05, 0.05, 0.09)}.items():
         path = root / f"{name}.urdf"
-        path.write_text(BOX_URDF.format(name=name, x=size[0], y=size[1], z=size[2]))
+        write_box_urdf(path, name, size)
         specs.append(ObjectSpec(str(path), "box", name))
     return specs
 
