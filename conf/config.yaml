@@ -1,13 +1,15 @@
 # mvlab run configuration. Every key is typed by mvlab/run/config.py.
 defaults:
   - mvlab_schema
+  # before task: a task that reads a dataset (open_ended, offline_cv) makes source=dataset its
+  # default; source=live runs the simulator, source=replay reads source.path
+  - source: live
   - task: clear_table
   # the best setup a laptop affords (README): RGB through EfficientNet-Lite0 on 12 sphere views;
   # the paper's depth setting is `modality=depth views=orthographic`
   - views: sphere
   - modality: rgb
   - dataset: synthetic
-  - source: live
   - _self_
 
 seed: 0

@@ -75,3 +75,31 @@ def test_first_run_defaults_to_the_best_affordable_setup_and_paper_is_one_overri
     assert (cfg.views.azimuths, cfg.views.elevations) == (4, 3)  # 12 views (README table)
     paper = _compose("task=open_ended", "modality=depth", "views=orthographic")
     assert (paper.modality.name.value, paper.views.setup.value) == ("depth", "orthographic")
+
+
+def test_each_task_defaults_to_the_source_it_reads_and_a_command_line_source_wins():
+    assert _compose().source.kind.value == "live"  # clear_table runs the simulator
+    for name in ("open_ended", "offline_cv"):
+        assert _compose(f"task={name}").source.kind.value == "dataset"
+        replay = _compose(f"task={name}", "source=replay", "source.path=s.mcap")
+        assert (replay.source.kind.value, replay.source.path) == ("replay", "s.mcap")
+    for name in ("scene_capture", "grasp_eval", "grasp_data", "make_dataset"):
+        assert _compose(f"task={name}").source.kind.value == "live"
+
+
+@pytest.mark.parametrize(("overrides", "message"), [
+    (["task=open_ended", "source=live"], "source=live: task=open_ended reads source=dataset "
+     "(the views of dataset=) or source=replay (a recording)"),
+    (["task=offline_cv", "source=live"], "source=live: task=offline_cv reads source=dataset "
+     "(the views of dataset=) or source=replay (a recording)"),
+    (["source=dataset"], "source=dataset: task=clear_table reads source=live (the simulator) "
+     "or source=replay (a recording)"),
+    (["task=grasp_eval", "source=replay"], "source=replay: task=grasp_eval reads source=live "
+     "(the simulator)"),
+])
+def test_a_source_the_task_does_not_read_is_a_settings_error(overrides, message):
+    from mvlab.run.validate import SettingsError, check_settings
+
+    with pytest.raises(SettingsError) as err:
+        check_settings(_compose(*overrides))
+    assert str(err.value) == message

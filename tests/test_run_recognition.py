@@ -72,20 +72,21 @@ def test_open_ended_records_reproduce_summary_and_are_deterministic(tmp_path, ca
         tmp_path / "b" / "session.mcap")
 
 
-def test_replayed_dataset_reproduces_live_run(tmp_path, cache):
-    live = mvlab(tmp_path / "live", cache, "task=open_ended", "experiments=1", *FAST_RGB)
+def test_replayed_dataset_reproduces_the_dataset_run(tmp_path, cache):
+    direct = mvlab(tmp_path / "direct", cache, "task=open_ended", "experiments=1", *FAST_RGB)
     dataset = next((cache / "datasets").glob("synthetic-*.mcap"))
     replay = mvlab(tmp_path / "replay", cache, "task=open_ended", "experiments=1", *FAST_RGB,
                    "source=replay", f"source.path={dataset}")
-    assert replay["experiments"] == live["experiments"]
+    assert replay["experiments"] == direct["experiments"]
 
 
 def test_a_session_recording_is_enough_to_replay_it(tmp_path, cache):
-    live = mvlab(tmp_path / "live", cache, "task=open_ended", "experiments=1", *FAST_RGB)
-    session = tmp_path / "live" / "session.mcap"
+    direct = mvlab(tmp_path / "direct", cache, "task=open_ended", "experiments=1", *FAST_RGB)
+    session = tmp_path / "direct" / "session.mcap"
     replay = mvlab(tmp_path / "replay", cache, "task=open_ended", "experiments=1", *FAST_RGB,
                    "source=replay", f"source.path={session}")
-    assert replay["experiments"] == live["experiments"] and replay["dataset"] == live["dataset"]
+    assert replay["experiments"] == direct["experiments"]
+    assert replay["dataset"] == direct["dataset"]
     dataset = Path(Recording(session).metadata()["mvlab.dataset"]["path"])
     copy = tmp_path / "dataset.mcap"
     copy.write_bytes(dataset.read_bytes())

@@ -38,8 +38,11 @@ class Prior(Enum):
 
 
 class SourceKind(Enum):
-    live = "live"
-    replay = "replay"
+    """Where a task's perception comes from (``conf/source/``; each task says which it reads)."""
+
+    live = "live"  # the simulator runs: scenes are built, seen and acted on now
+    dataset = "dataset"  # the views of ``dataset=``: rendered or read from the cache, or from disk
+    replay = "replay"  # a recording at ``source.path``
 
 
 @dataclass
@@ -90,7 +93,7 @@ class DatasetConfig:
 
 @dataclass
 class SourceConfig:
-    """Where perception frames come from: the live simulator or a recording."""
+    """Where perception frames come from: the simulator, the configured dataset or a recording."""
 
     kind: SourceKind = SourceKind.live
     path: str | None = None  # replay: an MCAP recording

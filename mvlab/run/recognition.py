@@ -23,13 +23,16 @@ def synthetic_settings(cfg: DictConfig):
 
 
 def view_source(cfg: DictConfig, ctx: RunContext):
-    """The dataset's views: a replayed recording (source=replay), else ``dataset_source``."""
+    """The views to recognise: ``dataset_source`` (source=dataset) or a recording (replay)."""
     from mvlab.data.sources import replayed_views
 
-    if cfg.source.kind.value == "replay":
+    kind = cfg.source.kind.value
+    if kind == "replay":
         if not cfg.source.path:
             raise ValueError("source=replay needs source.path=<recording.mcap>")
         return replayed_views(cfg.source.path, ctx.cache_dir)
+    if kind != "dataset":
+        raise ValueError(f"source={kind}: recognition reads source=dataset or source=replay")
     return dataset_source(cfg, ctx)
 
 

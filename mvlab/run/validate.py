@@ -36,6 +36,7 @@ def check_settings(cfg: DictConfig) -> None:
     if task_schema is not None:
         schema.task = OmegaConf.structured(task_schema)
     unknown_keys(cfg, schema)
+    check_source(cfg)
     at_least(cfg, "seed", 0)
     at_least(cfg, "torch_threads", 1)
     TASK_CHECKS.get(cfg.task.name, lambda cfg: None)(cfg)
@@ -86,6 +87,31 @@ def existing(cfg: DictConfig, key: str, kind: str, why: str) -> Path:
     if not (path.is_file() if kind == "file" else path.is_dir()):
         raise SettingsError(key, value, f"no such {kind}")
     return path
+
+
+TASK_SOURCES: dict[str, tuple[str, ...]] = {
+    "open_ended": ("dataset", "replay"),
+    "offline_cv": ("dataset", "replay"),
+    "clear_table": ("live", "replay"),
+    "scene_capture": ("live",),
+    "grasp_eval": ("live",),
+    "grasp_data": ("live",),
+    "make_dataset": ("live",),
+}
+"""The sources each task reads, its default first; train_grasp and grasp_data_scene read
+``task.data`` and no source."""
+
+SOURCE_MEANS = {"live": "the simulator", "dataset": "the views of dataset=",
+                "replay": "a recording"}
+
+
+def check_source(cfg: DictConfig) -> None:
+    """SettingsError when the task does not read ``source`` (``source=live`` for open_ended)."""
+    allowed = TASK_SOURCES.get(cfg.task.name)
+    kind = cfg.source.kind.value
+    if allowed is not None and kind not in allowed:
+        reads = " or ".join(f"source={k} ({SOURCE_MEANS[k]})" for k in allowed)
+        raise SettingsError("source", kind, f"task={cfg.task.name} reads {reads}")
 
 
 def check_synthetic_dataset(cfg: DictConfig) -> None:
