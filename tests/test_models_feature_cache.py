@@ -4,12 +4,8 @@
 import numpy as np
 import pytest
 
-from mvlab.models.feature_cache import (
-    CorruptCacheWarning,
-    FeatureCache,
-    settings_digest,
-    views_digest,
-)
+from mvlab.models.feature_cache import CorruptCacheWarning, FeatureCache, views_digest
+from mvlab.record.digest import settings_digest
 
 SETTINGS = {"name": "efficientnet_lite0", "weights": "abc", "resolution": 112, "pooling": "max"}
 

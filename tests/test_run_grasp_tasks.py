@@ -115,17 +115,17 @@ def test_train_grasp_writes_a_loadable_checkpoint_and_summary(grasp_data, tmp_pa
 
 
 def test_train_grasp_defaults_to_the_default_grasp_data_settings(tmp_path):
-    from mvlab.grasp.dataset import data_dir, settings_digest
+    from mvlab.grasp.dataset import data_dir, dataset_digest
     from mvlab.run.context import RunContext
     from mvlab.run.grasping import dataset_settings
     from mvlab.run.tasks.train_grasp import data_source
 
     ctx = RunContext(tmp_path, None, tmp_path / "cache", 0)
     for views in ("orthographic", "sphere"):
-        expected = data_dir(ctx.cache_dir, settings_digest(dataset_settings(
+        expected = data_dir(ctx.cache_dir, dataset_digest(dataset_settings(
             compose_config("task=grasp_data", f"views={views}"))))
         assert data_source(compose_config("task=train_grasp", f"views={views}"), ctx) == expected
-    other = settings_digest(dataset_settings(compose_config("task=grasp_data", "seed=1")))
+    other = dataset_digest(dataset_settings(compose_config("task=grasp_data", "seed=1")))
     assert other != expected.name
 
 

@@ -16,8 +16,6 @@ least ``min_score``. Executed failures are counted as negatives (quality 0 in th
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -28,6 +26,7 @@ import numpy as np
 from mvlab.grasp.representation import Grasp2D
 from mvlab.grasp.samples import GraspSample
 from mvlab.record import Recorder, Recording
+from mvlab.record.digest import settings_digest
 from mvlab.record.schemas import GRASP_ATTEMPT_TOPIC, GRASP_VIEW_TOPIC, SCENE_TOPIC
 
 GRASP_DATA_DIR = "grasp_data"
@@ -39,11 +38,9 @@ EPISODE_NS = 1_000_000_000  # logical time between episodes in a shard
 VIEW_NS = 1_000_000  # logical time between the grasp views of an episode
 
 
-def settings_digest(settings: dict) -> str:
-    """16 hex digits naming a dataset: the hash of everything that decides its content."""
-    blob = json.dumps({"dataset_version": DATASET_VERSION, **settings}, sort_keys=True,
-                      default=list)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+def dataset_digest(settings: dict) -> str:
+    """16 hex digits naming a dataset: the digest of everything that decides its content."""
+    return settings_digest({"dataset_version": DATASET_VERSION, **settings}, digits=16)
 
 
 def data_dir(cache_dir: str | Path, digest: str) -> Path:

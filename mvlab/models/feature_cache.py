@@ -31,17 +31,13 @@ from typing import Any
 import numpy as np
 
 from mvlab.data.cache_lock import entry_lock
+from mvlab.record.digest import settings_digest
 
 _PACK_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
 
 
 class CorruptCacheWarning(UserWarning):
     """A cache file could not be read or failed validation; its features are recomputed."""
-
-
-def settings_digest(key_parts: Mapping[str, Any]) -> str:
-    """Digest of JSON-serialisable encoder settings (key order does not matter)."""
-    return hashlib.sha256(_canonical_json(key_parts).encode()).hexdigest()[:32]
 
 
 def views_digest(views: bytes | Sequence[np.ndarray]) -> str:
@@ -55,13 +51,6 @@ def views_digest(views: bytes | Sequence[np.ndarray]) -> str:
         h.update(f"{array.dtype.str}{array.shape}".encode())
         h.update(memoryview(array).cast("B"))
     return h.hexdigest()[:32]
-
-
-def _canonical_json(key_parts: Mapping[str, Any]) -> str:
-    try:
-        return json.dumps(key_parts, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"feature cache key parts must be plain JSON values: {err}") from err
 
 
 def _atomic_write(path: Path, write: Callable[[Any], None]) -> None:

@@ -93,7 +93,7 @@ def _totals(per_kind: dict) -> dict:
 
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict:
-    from mvlab.grasp.dataset import data_dir, settings_digest, shard_path
+    from mvlab.grasp.dataset import data_dir, dataset_digest, shard_path
 
     task = cfg.task
     stop = task.shards if task.shard_stop is None else task.shard_stop
@@ -103,7 +103,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                          f">= 1 ({task.episodes_per_shard})")
     start_time = time.perf_counter()
     settings_dict = dataset_settings(cfg)
-    digest = settings_digest(settings_dict)
+    digest = dataset_digest(settings_dict)
     directory = data_dir(ctx.cache_dir, digest)
     directory.mkdir(parents=True, exist_ok=True)
     settings_file = directory / "settings.json"

@@ -71,13 +71,13 @@ def source_of(cfg: DictConfig, ctx: RunContext) -> Path:
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict:
     from mvlab.episodes.scene_grasp_labels import write_scene_shard
-    from mvlab.grasp.dataset import data_dir, settings_digest, shard_paths
+    from mvlab.grasp.dataset import data_dir, dataset_digest, shard_paths
 
     start = time.perf_counter()
     source = source_of(cfg, ctx)
     sources = shard_paths(source)
     settings_dict = dataset_settings(cfg, source)
-    digest = settings_digest(settings_dict)
+    digest = dataset_digest(settings_dict)
     directory = data_dir(ctx.cache_dir, digest)
     if directory.resolve() == source.resolve():
         raise ValueError(f"task.data={cfg.task.data!r} is a scene-view dataset already")

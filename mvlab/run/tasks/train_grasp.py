@@ -25,7 +25,7 @@ _DIGEST = re.compile(r"[0-9a-f]{16}")
 
 def data_source(cfg: DictConfig, ctx: RunContext) -> Path:
     """The dataset task.data names: a settings hash, a path, or (empty) the default settings."""
-    from mvlab.grasp.dataset import data_dir, settings_digest
+    from mvlab.grasp.dataset import data_dir, dataset_digest
     from mvlab.run.config import GraspDataTask
     from mvlab.run.grasping import dataset_settings
 
@@ -34,7 +34,7 @@ def data_source(cfg: DictConfig, ctx: RunContext) -> Path:
         default = cfg.copy()
         with open_dict(default):
             default.task = OmegaConf.structured(GraspDataTask)
-        return data_dir(ctx.cache_dir, settings_digest(dataset_settings(default)))
+        return data_dir(ctx.cache_dir, dataset_digest(dataset_settings(default)))
     if _DIGEST.fullmatch(data) and data_dir(ctx.cache_dir, data).is_dir():
         return data_dir(ctx.cache_dir, data)
     return Path(data).expanduser()
