@@ -142,9 +142,13 @@ paper: $(STAMP)
 # The README's results blocks (<!-- report:NAME --> ... <!-- /report:NAME -->) and the figures in
 # docs/figures/ (each < 200 KB), rebuilt from the recordings of recognition-table and grasp-table
 # (REPORT_ROOTS=recordings/paper for those of `make paper`); the whole report: docs/figures/report.md
-REPORT_ROOTS ?= $(wildcard $(TABLE) $(GRASP_TABLE))
+# The recognition roots are the run dirs recognition-table writes (one-off runs elsewhere under
+# $(TABLE) stay out of its tables); every grasp_eval run under recordings/grasp_eval counts. A
+# missing root or recording set is one line of output; its README block stays as it was.
+REPORT_ROOTS ?= $(addprefix $(TABLE)/,learned good nearest_neighbour offline offline-stack3) \
+	$(GRASP_TABLE) recordings/grasp_eval
 report: $(STAMP)
-	$(BIN)/python -m analysis.report $(or $(REPORT_ROOTS),$(TABLE)) -o docs/figures \
+	$(BIN)/python -m analysis.report $(REPORT_ROOTS) -o docs/figures \
 		--readme README.md
 
 lint: $(STAMP)

@@ -7,18 +7,21 @@ names; scene_topdown's own network under scene_network) and viewpoint setup (tas
 for ours and ours_random, the methods it changes): success rate (#success / #attempts, Wilson
 95% interval), first-attempt success, lifted rate, objects removed / placed, rounds cleared
 and ms per decision, all recomputed from each run's /grasp/attempt and /episode records. Runs
-of the same method, scenario, object set, network and views are pooled.
+of the same method, scenario, object set, network and views are pooled over their seeds; of
+two runs with the same seed (the same scenes) only the newer one counts, and a line says so.
 """
 
 from __future__ import annotations
 
 import json
+import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
 from analysis.recordings import markdown_cli, run_config
-from mvlab.episodes.grasp_eval import summarize
+from mvlab.episodes.grasp_eval import summarize, wilson_interval
 from mvlab.record import Recording
 
 METHOD_LABELS = {"antipodal": "Antipodal (analytic)", "ours_topdown": "Ours (top-down)",
@@ -27,44 +30,114 @@ METHOD_LABELS = {"antipodal": "Antipodal (analytic)", "ours_topdown": "Ours (top
 SCENARIO_ORDER = {"isolated": 0, "packed": 1, "pile": 2, "clutter": 3}
 
 
-def _records(run: Path) -> tuple[dict[str, list], dict[str, list]]:
+@dataclass(frozen=True)
+class GraspRun:
+    """One grasp_eval run as recorded: its settings and, per method, attempts and round ends."""
+
+    path: Path
+    task: dict
+    views_setup: str
+    seed: int
+    start_time: str
+    summary: dict
+    attempts: dict[str, list]
+    rounds: dict[str, list]
+
+
+@dataclass
+class Pooled:
+    """The attempts and round ends of one table row, with the runs and seeds they came from."""
+
+    method: str
+    scenario: str
+    object_set: str
+    network: str
+    views: str
+    attempts: list = field(default_factory=list)
+    rounds: list = field(default_factory=list)
+    runs: list[Path] = field(default_factory=list)
+    seeds: list[int] = field(default_factory=list)
+
+    @property
+    def label(self) -> str:
+        """Method with the network (first 7 hex digits) and views that tell rows apart."""
+        parts = [METHOD_LABELS.get(self.method, self.method)]
+        parts += [self.network[:7]] if self.network != "-" else []
+        parts += [self.views] if self.views != "-" else []
+        return ", ".join(parts)
+
+
+def load_run(run: Path) -> GraspRun:
+    """Read one run's config, session metadata, summary.json, attempts and round ends."""
     attempts: dict[str, list] = {}
     rounds: dict[str, list] = {}
     with Recording(run / "session.mcap") as rec:
+        start_time = rec.session()["start_time"]
         for m in rec.messages("/grasp/attempt"):
             attempts.setdefault(m.value["method"], []).append(m.value)
         for m in rec.messages("/episode"):
             if m.value["event"] == "end" and "method" in m.value:
                 rounds.setdefault(m.value["method"], []).append(m.value)
-    return attempts, rounds
+    cfg = run_config(run)
+    return GraspRun(run, cfg["task"], cfg["views"]["setup"], int(cfg.get("seed", 0)),
+                    start_time, json.loads((run / "summary.json").read_text()), attempts, rounds)
 
 
-def grasp_runs(runs: list[Path]) -> pd.DataFrame:
-    pooled: dict[tuple, tuple[list, list]] = {}
-    for run in runs:
-        cfg = run_config(run)
-        if cfg["task"]["name"] != "grasp_eval":
-            continue
-        attempts, rounds = _records(run)
-        summary = json.loads((run / "summary.json").read_text())
-        for method, ends in rounds.items():
-            # the checkpoint's identity (digest), not a figure; scene_topdown has its own
-            network = "-" if method == "antipodal" else summary.get(
-                "scene_network" if method == "scene_topdown" else "network", {}).get(
-                "digest", "-")
-            views = cfg["task"].get("grasp_views", cfg["views"]["setup"])
-            key = (method, cfg["task"]["scenario"], cfg["task"]["object_set"], network,
-                   views if method in ("ours", "ours_random") else "-")
-            a, r = pooled.setdefault(key, ([], []))
-            a += attempts.get(method, [])
-            r += ends
-    rows = []
-    for (method, scenario, object_set, network, views), (attempts, ends) in pooled.items():
-        s = summarize(attempts, ends)
+def pool(runs: list[GraspRun]) -> tuple[list[Pooled], list[str]]:
+    """Rows of pooled runs and one note per method's run left out as a repeat of a newer one
+    (same row and seed)."""
+    newest: dict[tuple, GraspRun] = {}
+    notes = []
+    for run in sorted(runs, key=lambda r: r.start_time):
+        for method in run.rounds:
+            key = (*row_key(run, method), run.seed)
+            if key in newest:
+                notes.append(f"{newest[key].path}: its {method} rounds left out, the newer run "
+                             f"{run.path} repeats them (same scenario, objects, network, views "
+                             f"and seed {run.seed})")
+            newest[key] = run
+    pooled: dict[tuple, Pooled] = {}
+    for (*key, seed), run in newest.items():
+        method = key[0]
+        row = pooled.setdefault(tuple(key), Pooled(*key))
+        row.attempts += run.attempts.get(method, [])
+        row.rounds += run.rounds[method]
+        row.runs.append(run.path)
+        row.seeds.append(seed)
+    order = sorted(pooled.values(), key=lambda p: (
+        SCENARIO_ORDER.get(p.scenario, 9), p.object_set,
+        list(METHOD_LABELS).index(p.method) if p.method in METHOD_LABELS else 9))
+    return order, notes
+
+
+def row_key(run: GraspRun, method: str) -> tuple[str, str, str, str, str]:
+    """(method, scenario, object set, network digest, grasp views) of a method in a run."""
+    # the checkpoint's identity (digest), not a figure; scene_topdown has its own
+    network = "-" if method == "antipodal" else run.summary.get(
+        "scene_network" if method == "scene_topdown" else "network", {}).get("digest", "-")
+    views = run.task.get("grasp_views", run.views_setup)
+    return (method, run.task["scenario"], run.task["object_set"], network,
+            views if method in ("ours", "ours_random") else "-")
+
+
+def seeds_text(seeds: list[int]) -> str:
+    """``0``, ``0-4`` or ``0, 2, 7``."""
+    seeds = sorted(set(seeds))
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ", ".join(map(str, seeds))
+
+
+def table(rows: list[Pooled]) -> pd.DataFrame:
+    """The full table: one row per pooled method, scenario, object set, network and views."""
+    out = []
+    for row in rows:
+        s = summarize(row.attempts, row.rounds)
         low, high = s["success_ci95"]
-        rows.append({
-            "method": METHOD_LABELS.get(method, method), "scenario": scenario,
-            "objects": object_set, "network": network, "views": views, "rounds": s["rounds"],
+        out.append({
+            "method": METHOD_LABELS.get(row.method, row.method), "scenario": row.scenario,
+            "objects": row.object_set, "network": row.network, "views": row.views,
+            "seeds": seeds_text(row.seeds), "rounds": s["rounds"],
             "success rate (%)": f"{100 * s['success_rate']:.1f} "
                                 f"({s['successes']}/{s['attempts']})" if s["attempts"] else "-",
             "95% CI": f"{100 * low:.1f}-{100 * high:.1f}",
@@ -75,13 +148,40 @@ def grasp_runs(runs: list[Path]) -> pd.DataFrame:
             "removed / placed": f"{s['removed']}/{s['placed']}",
             "rounds cleared": f"{s['rounds_cleared']}/{s['rounds']}",
             "ms / decision": round(s["ms_per_decision"], 1) if s["ms_per_decision"] else None,
-            "_order": (SCENARIO_ORDER.get(scenario, 9), object_set,
-                       list(METHOD_LABELS).index(method) if method in METHOD_LABELS else 9),
         })
-    table = pd.DataFrame(rows)
-    if table.empty:
-        return table
-    return table.sort_values("_order").drop(columns="_order").reset_index(drop=True)
+    return pd.DataFrame(out)
+
+
+def success_cell(row: Pooled) -> str:
+    """``59.1 (139/235) [52.8-65.2]``: success rate in %, counts and Wilson 95% interval."""
+    successes = sum(a["outcome"] == "success" for a in row.attempts)
+    if not row.attempts:
+        return "-"
+    low, high = wilson_interval(successes, len(row.attempts))
+    return (f"{100 * successes / len(row.attempts):.1f} ({successes}/{len(row.attempts)}) "
+            f"[{100 * low:.1f}-{100 * high:.1f}]")
+
+
+def table_three(rows: list[Pooled]) -> pd.DataFrame:
+    """Table III layout: a row per method (and network, views, object set), a column per
+    scenario holding the success rate in %, its counts and Wilson 95% interval."""
+    scenarios = sorted({r.scenario for r in rows}, key=lambda s: SCENARIO_ORDER.get(s, 9))
+    cells: dict[tuple[str, str], dict[str, str]] = {}
+    for row in sorted(rows, key=lambda r: (r.object_set, list(METHOD_LABELS).index(r.method)
+                                           if r.method in METHOD_LABELS else 9)):
+        cells.setdefault((row.label, row.object_set), {})[row.scenario] = success_cell(row)
+    return pd.DataFrame([{"method": label, "objects": objects,
+                          **{s: by_scenario.get(s, "-") for s in scenarios}}
+                         for (label, objects), by_scenario in cells.items()])
+
+
+def grasp_runs(runs: list[Path]) -> pd.DataFrame:
+    """The full table of the grasp_eval runs among ``runs``; notes on repeats go to stderr."""
+    loaded = [load_run(run) for run in runs if run_config(run)["task"]["name"] == "grasp_eval"]
+    rows, notes = pool(loaded)
+    for note in notes:
+        print(note, file=sys.stderr)
+    return table(rows)
 
 
 def main() -> None:

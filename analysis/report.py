@@ -4,20 +4,27 @@
 
 Writes ``DIR/report.md`` and its figures ``DIR/*.png`` (each under 200 KB): the open-ended
 table (Table II layout), the offline table (Table I layout: one column per modality and view
-setup, its best run, then every run), the grasp table (Table III layout with pile and clutter rows,
+setup, its best run, then every run), the grasp tables (Table III layout: a row per method, a
+column per scenario with the success rate and its Wilson 95% interval, then every figure of
 ``analysis.grasp_table``), and the figures: learning curves of the first experiment per setup
 (Fig. 9), ALC and AIC per approach over the experiments' seeds, the confusion matrix of the best
-open-ended run, grasp success per object and the failure reasons. Sections without runs are
-left out. ``--readme`` rewrites each ``<!-- report:NAME -->`` ... ``<!-- /report:NAME -->``
-block of that file with the same section (figure links made relative to it); blocks whose
-section has no runs stay as they are.
+open-ended run, grasp success with its interval per method and scenario, grasp success per
+object and the failure reasons. Each section names the command and the runs it was made from.
+A root that does not exist, a run that did not finish (summary status not ``ok``) or cannot be
+read, and a section without runs are each one line of output (and of report.md), not an error.
+``--readme`` rewrites each ``<!-- report:NAME -->`` ... ``<!-- /report:NAME -->`` block of that
+file with the same section (figure links made relative to it); blocks whose section has no
+runs stay as they are.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
+import shlex
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +43,8 @@ from analysis import (  # noqa: E402
     open_ended_table,
 )
 from analysis.recordings import approach_name, open_ended_runs, run_config, run_dirs  # noqa: E402
-from mvlab.episodes.grasp_eval import summarize  # noqa: E402
+from mvlab.episodes.grasp_eval import summarize, wilson_interval  # noqa: E402
+from mvlab.record import RecordingError  # noqa: E402
 
 MAX_FIGURE_BYTES = 200_000
 
@@ -51,6 +59,7 @@ class Section:
     intro: str
     text: str
     figures: tuple[str, ...] = ()
+    runs: tuple[Path, ...] = ()
 
 
 def save_figure(fig: plt.Figure, path: Path, dpi: int = 100) -> Path:
@@ -124,7 +133,8 @@ def open_ended_section(runs: list[Path], out: Path) -> Section | None:
             f"lowest mean AIC ({best_name}); its most frequent errors:\n\n"
             f"{errors_text}")
     return Section("open_ended", "Open-ended evaluation (Table II)", intro, text,
-                   ("learning_curves.png", "alc_aic.png", "confusion.png"))
+                   ("learning_curves.png", "alc_aic.png", "confusion.png"),
+                   tuple(sorted(set(map(Path, experiments["run"])))))
 
 
 def approach_of(experiments: pd.DataFrame, run: str) -> str:
@@ -171,91 +181,199 @@ def offline_section(runs: list[Path], out: Path) -> Section | None:
             f"{table_one(rows).to_markdown(index=False)}\n\nEvery run:\n\n"
             f"{rows.to_markdown(index=False)}")
     return Section("offline", "Offline evaluation (Table I)",
-                   "k-fold train-then-test cross-validation (`task=offline_cv`).", text)
+                   "k-fold train-then-test cross-validation (`task=offline_cv`).", text,
+                   runs=tuple(task_runs(runs, "offline_cv")))
 
 
 # ---- grasping (Table III) -------------------------------------------------------------------
 
-def grasp_figures(runs: list[Path], out: Path) -> tuple[str, str]:
-    """Success rate per object (one bar per method and scenario) and the failure reasons, from
-    each grasp_eval run's /grasp/attempt and /episode records."""
-    per_object, reasons = {}, {}
-    for run in runs:
-        scenario = run_config(run)["task"]["scenario"]
-        attempts, rounds = grasp_table._records(run)
-        for method, ends in rounds.items():
-            figures = summarize(attempts.get(method, []), ends)
-            name = f"{grasp_table.METHOD_LABELS.get(method, method)} ({scenario})"
-            per_object[name] = {o: v["success_rate"] for o, v in figures["per_object"].items()}
-            reasons[name] = figures["failure_reasons"]
-    objects = pd.DataFrame(per_object).sort_index()
-    fig, ax = plt.subplots(figsize=(min(16.0, max(6.0, 0.25 * objects.size + 2)), 4))
-    objects.plot.bar(ax=ax, width=0.8)
-    ax.set(ylabel="grasp success rate", ylim=(0, 1.05), xlabel="object")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3, axis="y")
+def grasp_success_figure(rows: list[grasp_table.Pooled], path: Path) -> Path:
+    """Success rate with its Wilson 95% interval, a panel per scenario, a line per method."""
+    scenarios = sorted({r.scenario for r in rows},
+                       key=lambda s: grasp_table.SCENARIO_ORDER.get(s, 9))
+    labels = list(dict.fromkeys(f"{r.label} [{r.object_set}]" for r in rows))
+    fig, axes = plt.subplots(1, len(scenarios), sharey=True, squeeze=False,
+                             figsize=(2.6 * len(scenarios) + 3.2, 0.32 * len(labels) + 1.4))
+    for ax, scenario in zip(axes[0], scenarios, strict=True):
+        for row in (r for r in rows if r.scenario == scenario and r.attempts):
+            successes = sum(a["outcome"] == "success" for a in row.attempts)
+            rate = successes / len(row.attempts)
+            low, high = wilson_interval(successes, len(row.attempts))
+            y = labels.index(f"{row.label} [{row.object_set}]")
+            ax.errorbar(100 * rate, y, xerr=[[100 * (rate - low)], [100 * (high - rate)]],
+                        fmt="o", color="C0", capsize=3)
+        ax.set(title=scenario, xlim=(0, 100), xlabel="success rate (%)")
+        ax.grid(alpha=0.3, axis="x")
+    axes[0][0].set_yticks(range(len(labels)), labels, fontsize=7)
+    axes[0][0].set_ylim(len(labels) - 0.5, -0.5)
+    fig.suptitle("grasp success, Wilson 95% interval", fontsize=10)
     fig.tight_layout()
-    save_figure(fig, out / "grasp_per_object.png")
-    failures = pd.DataFrame(reasons).fillna(0).T
-    fig, ax = plt.subplots(figsize=(7, 0.4 * len(failures) + 1.8))
+    return save_figure(fig, path)
+
+
+def grasp_per_object_figure(rows: list[grasp_table.Pooled], path: Path) -> Path:
+    """Success rate per object (per category where a set has over 40 objects): a heatmap of
+    method and scenario against object, each cell labelled successes / attempts."""
+    key = "instance" if len({a["instance"] for r in rows for a in r.attempts}) <= 40 else "category"
+    counts = {}
+    for row in rows:
+        name = f"{row.label} ({row.scenario})"
+        for a in row.attempts:
+            cell = counts.setdefault(name, {}).setdefault(str(a[key]), [0, 0])
+            cell[0] += a["outcome"] == "success"
+            cell[1] += 1
+    names = list(counts)
+    objects = sorted({o for c in counts.values() for o in c})
+    rate = pd.DataFrame([[counts[n][o][0] / counts[n][o][1] if o in counts[n] else float("nan")
+                          for o in objects] for n in names], index=names, columns=objects)
+    fig, ax = plt.subplots(figsize=(0.62 * len(objects) + 4.5, 0.3 * len(names) + 2.2))
+    image = ax.imshow(rate.to_numpy(), cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
+    for i, name in enumerate(names):
+        for j, obj in enumerate(objects):
+            if obj in counts[name]:
+                s, n = counts[name][obj]
+                ax.text(j, i, f"{s}/{n}", ha="center", va="center", fontsize=5.5,
+                        color="white" if s / n < 0.25 or s / n > 0.85 else "black")
+    ax.set_xticks(range(len(objects)), objects, rotation=60, ha="right", fontsize=7)
+    ax.set_yticks(range(len(names)), names, fontsize=7)
+    ax.set(xlabel=key)
+    fig.colorbar(image, ax=ax, fraction=0.03, label="success rate")
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def grasp_failures_figure(rows: list[grasp_table.Pooled], path: Path) -> Path:
+    """Failed attempts per reason, stacked, a bar per method and scenario."""
+    reasons = {f"{r.label} ({r.scenario})": summarize(r.attempts, r.rounds)["failure_reasons"]
+               for r in rows}
+    failures = pd.DataFrame(reasons).fillna(0).T.reindex(list(reasons)).fillna(0)
+    fig, ax = plt.subplots(figsize=(8, 0.3 * len(failures) + 1.8))
     if failures.empty or failures.to_numpy().sum() == 0:
         ax.text(0.5, 0.5, "no failed attempts", ha="center", va="center")
         ax.set_axis_off()
     else:
-        failures.plot.barh(ax=ax, stacked=True)
+        failures.plot.barh(ax=ax, stacked=True, width=0.75)
         ax.set(xlabel="failed attempts")
+        ax.tick_params(axis="y", labelsize=7)
         ax.invert_yaxis()
         ax.legend(fontsize=7)
+        ax.grid(alpha=0.3, axis="x")
     fig.tight_layout()
-    save_figure(fig, out / "grasp_failures.png")
-    return "grasp_per_object.png", "grasp_failures.png"
+    return save_figure(fig, path)
 
 
 def grasp_section(runs: list[Path], out: Path) -> Section | None:
-    evaluations = task_runs(runs, "grasp_eval")
-    table = grasp_table.grasp_runs(evaluations) if evaluations else pd.DataFrame()
-    if table.empty:
+    evaluations = [grasp_table.load_run(run) for run in task_runs(runs, "grasp_eval")]
+    rows, repeats = grasp_table.pool(evaluations)
+    if not rows:
         return None
-    figures = grasp_figures(evaluations, out)
+    grasp_success_figure(rows, out / "grasp_success.png")
+    grasp_per_object_figure(rows, out / "grasp_per_object.png")
+    grasp_failures_figure(rows, out / "grasp_failures.png")
     intro = ("Grasp evaluation in simulation (`task=grasp_eval`); every method on the same "
              "seeded scenes; figures recomputed from each run's `/grasp/attempt` and `/episode`.")
-    return Section("grasping", "Grasp evaluation (Table III)", intro,
-                   table.to_markdown(index=False), figures)
+    left_out = "".join(f"\n- {note}" for note in repeats)
+    text = (f"Success rate in % (successes/attempts) [Wilson 95% interval] per method "
+            f"(network digest, grasp views) and scenario:\n\n"
+            f"{grasp_table.table_three(rows).to_markdown(index=False)}\n\n"
+            f"Every figure, runs of a row pooled over their seeds:\n\n"
+            f"{grasp_table.table(rows).to_markdown(index=False)}"
+            + (f"\n\nLeft out as repeats:{left_out}" if repeats else ""))
+    used = sorted({run for row in rows for run in row.runs})
+    return Section("grasping", "Grasp evaluation (Table III)", intro, text,
+                   ("grasp_success.png", "grasp_per_object.png", "grasp_failures.png"),
+                   tuple(used))
 
 
 # ---- output ---------------------------------------------------------------------------------
 
-BUILDERS: tuple[Callable[[list[Path], Path], Section | None], ...] = (
-    open_ended_section, offline_section, grasp_section)
+@dataclass(frozen=True)
+class Builder:
+    """A section's builder, the task whose runs it reads and what it makes (for the line that
+    says it was not made)."""
+
+    name: str
+    task: str
+    build: Callable[[list[Path], Path], Section | None]
+    makes: str
 
 
-def section_markdown(section: Section, figure_dir: str) -> str:
-    """A section's text with its figures linked from ``figure_dir`` (relative path)."""
+BUILDERS = (
+    Builder("open_ended", "open_ended", open_ended_section,
+            "Table II, learning curves, ALC/AIC and confusion figures"),
+    Builder("offline", "offline_cv", offline_section, "Table I"),
+    Builder("grasping", "grasp_eval", grasp_section,
+            "Table III, grasp success, per-object and failure figures"))
+
+
+def shown(path: Path) -> str:
+    """A path as a person reads it: relative to the working directory where it lies under it."""
+    path = Path(path)
+    try:
+        return path.resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return path.as_posix()
+
+
+def usable_runs(roots: list[Path]) -> tuple[list[Path], list[str]]:
+    """Finished runs under ``roots`` and one line per root or run left out (and why)."""
+    notes = [f"{shown(root)}: no such directory" for root in roots if not root.exists()]
+    runs = []
+    for run in run_dirs(root for root in roots if root.exists()):
+        try:
+            status = json.loads((run / "summary.json").read_text()).get("status")
+            run_config(run)
+        except (json.JSONDecodeError, RecordingError) as error:
+            notes.append(f"{shown(run)}: left out, unreadable ({error})")
+            continue
+        if status != "ok":
+            notes.append(f"{shown(run)}: left out, summary.json status is {status!r}")
+            continue
+        runs.append(run)
+    return runs, notes
+
+
+def section_markdown(section: Section, figure_dir: str, command: str) -> str:
+    """A section's text with its figures linked from ``figure_dir`` (relative path) and the
+    command and runs it was made from."""
     prefix = "" if figure_dir in ("", ".") else f"{figure_dir}/"
     links = "\n".join(f"![{name[:-4].replace('_', ' ')}]({prefix}{name})"
                       for name in section.figures)
-    return section.text + (f"\n\n{links}" if links else "")
+    made = (f"Made by `{command}` from {len(section.runs)} runs: "
+            + ", ".join(f"`{shown(run)}`" for run in section.runs) + ".")
+    return f"{section.text}\n\n{made}" + (f"\n\n{links}" if links else "")
 
 
-def build_report(roots: list[Path], out: Path) -> list[Section]:
-    """Write ``out/report.md`` and its figures from the runs under ``roots``."""
-    runs = run_dirs(roots)
+def build_report(roots: list[Path], out: Path, command: str) -> tuple[list[Section], list[str]]:
+    """Write ``out/report.md`` and its figures from the runs under ``roots``; returns the
+    sections made and one line per thing left out."""
+    runs, notes = usable_runs(roots)
     if not runs:
-        raise SystemExit(f"no finished runs (session.mcap + summary.json) under "
-                         f"{[str(r) for r in roots]}")
+        raise SystemExit("\n".join([*notes, f"no finished runs (session.mcap + summary.json, "
+                                              f"status ok) under {[shown(r) for r in roots]}"]))
     out.mkdir(parents=True, exist_ok=True)
-    sections = [s for s in (build(runs, out) for build in BUILDERS) if s is not None]
+    sections = []
+    for builder in BUILDERS:
+        section = builder.build(runs, out)
+        if section is None:
+            notes.append(f"no {builder.task} runs in these recordings: {builder.makes} not made")
+        else:
+            sections.append(section)
     if not sections:
-        raise SystemExit(f"no open_ended, offline_cv or grasp_eval runs under "
-                         f"{[str(r) for r in roots]}")
-    body = "\n\n".join(f"## {s.title}\n\n{s.intro}\n\n{section_markdown(s, '.')}"
-                       for s in sections)
-    (out / "report.md").write_text(f"# Results\n\nFrom {len(runs)} runs.\n\n{body}\n")
-    return sections
+        raise SystemExit("\n".join(notes))
+    body = "\n\n".join(f"## {s.title}\n\n{s.intro}\n\n{section_markdown(s, '.', command)}"
+                        for s in sections)
+    missing = "".join(f"- {note}\n" for note in notes)
+    (out / "report.md").write_text(
+        f"# Results\n\nFrom {len(runs)} runs, by `{command}`.\n\n"
+        + (f"Not in these recordings:\n\n{missing}\n" if notes else "") + f"{body}\n")
+    return sections, notes
 
 
-def update_readme(readme: Path, sections: list[Section], figure_dir: Path) -> list[str]:
-    """Replace each ``report:NAME`` block of ``readme`` that has a section; returns the names."""
+def update_readme(readme: Path, sections: list[Section], figure_dir: Path,
+                  command: str) -> tuple[list[str], list[str]]:
+    """Replace each ``report:NAME`` block of ``readme`` that has a section; returns the names
+    replaced and the names of the blocks kept as they were."""
     text = readme.read_text()
     relative = Path(os.path.relpath(figure_dir, readme.parent)).as_posix()
     replaced = []
@@ -263,11 +381,12 @@ def update_readme(readme: Path, sections: list[Section], figure_dir: Path) -> li
         pattern = re.compile(rf"(<!-- report:{section.name} -->\n).*?(<!-- /report:"
                              rf"{section.name} -->)", re.DOTALL)
         if pattern.search(text):
-            block = section_markdown(section, relative)
+            block = section_markdown(section, relative, command)
             text = pattern.sub(lambda m, b=block: f"{m.group(1)}{b}\n{m.group(2)}", text)
             replaced.append(section.name)
     readme.write_text(text)
-    return replaced
+    kept = [name for name in re.findall(r"<!-- report:(\w+) -->", text) if name not in replaced]
+    return replaced, kept
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -276,11 +395,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, help="report directory")
     parser.add_argument("--readme", type=Path, help="rewrite this file's report:NAME blocks")
     args = parser.parse_args(argv)
-    sections = build_report(args.roots, args.output)
-    print(f"wrote {args.output / 'report.md'}: {', '.join(s.title for s in sections)}")
+    command = shlex.join([".venv/bin/python", "-m", "analysis.report",
+                          *(sys.argv[1:] if argv is None else argv)])
+    sections, notes = build_report(args.roots, args.output, command)
+    for note in notes:
+        print(note)
+    print(f"wrote {shown(args.output / 'report.md')}: {', '.join(s.title for s in sections)}")
     if args.readme:
-        replaced = update_readme(args.readme, sections, args.output)
-        print(f"updated {args.readme}: {', '.join(replaced) or 'no report blocks'}")
+        replaced, kept = update_readme(args.readme, sections, args.output, command)
+        for name in kept:
+            print(f"{shown(args.readme)}: block report:{name} kept as it was (no runs for it)")
+        print(f"updated {shown(args.readme)}: {', '.join(replaced) or 'no report blocks'}")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """`python -m analysis.report` builds the tables and figures from small recorded runs."""
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -8,7 +9,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from mvlab.record import Recorder
+from tests.box_urdf import write_box_urdf
 
 REPO = Path(__file__).resolve().parents[1]
 DATASET = ["dataset.categories=[apple,coffee_mug,cereal_box]", "dataset.instances_per_category=2",
@@ -16,42 +17,20 @@ DATASET = ["dataset.categories=[apple,coffee_mug,cereal_box]", "dataset.instance
            "modality.rgb_encoder=histogram"]
 
 
-def attempt(method: str, round_: int, index: int, instance: str, outcome: str) -> dict:
-    return {"episode": round_, "attempt": index, "object_id": f"{round_}:{instance}",
-            "category": instance.split("_")[0], "method": method,
-            "view": {"setup": "orthographic", "index": 0},
-            "pose": {"position": [0.5, 0.0, 0.75], "orientation": [0.0, 0.0, 0.0, 1.0]},
-            "width_m": 0.06, "quality": 0.7, "outcome": outcome,
-            "reason": None if outcome == "success" else ("slipped" if index % 2 else "collision"),
-            "instance": instance, "lifted": outcome == "success", "decision_ms": 10.0 + index,
-            "scenario": "pile", "round": round_}
+def grasp_eval_run(run: Path, object_root: Path, scenario: str, methods: str, seed: int) -> dict:
+    """A real grasp_eval run (pybullet, one round) on the boxes of ``object_root``."""
+    from hydra import compose, initialize_config_dir
 
+    from mvlab.run.app import CONF_DIR, run_task
+    from mvlab.run.config import register_configs
 
-def grasp_eval_run(run: Path, scenario: str) -> dict:
-    """A grasp_eval recording of two methods x two rounds and the summary its figures give."""
-    from mvlab.episodes.grasp_eval import summarize
-
-    plans = {"ours": [["success", "failure", "success"], ["success", "success"]],
-             "antipodal": [["failure", "success", "failure", "failure"], ["success"]]}
-    config = (f"task:\n  name: grasp_eval\n  scenario: {scenario}\n  object_set: ycb\n"
-              "  grasp_views: orthographic\nviews:\n  setup: orthographic\n")
-    summary = {"scenario": scenario, "object_set": "ycb", "rounds": 2, "methods": {},
-               "network": {"digest": "abc123"}, "status": "ok"}
-    with Recorder(run / "session.mcap", task="grasp_eval", seed=0, config_yaml=config) as rec:
-        t = 0
-        for method, rounds in plans.items():
-            attempts, ends = [], []
-            for r, outcomes in enumerate(rounds):
-                for i, outcome in enumerate(outcomes):
-                    attempts.append(attempt(method, r, i, ("mug_0", "can_1")[i % 2], outcome))
-                    rec.log_event("GraspAttempt", attempts[-1], t := t + 1)
-                removed = outcomes.count("success")
-                ends.append({"episode": r, "event": "end", "method": method, "placed": 3,
-                             "removed": removed, "cleared": removed == 3})
-                rec.log_event("Episode", ends[-1], t := t + 1)
-            summary["methods"][method] = summarize(attempts, ends)
-    (run / "summary.json").write_text(json.dumps(summary))
-    return summary
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[
+            "task=grasp_eval", f"task.scenario={scenario}", "task.rounds=1",
+            f"task.method={methods}", f"task.object_root={object_root}", "task.progress=false",
+            "task.record_frames=false", f"seed={seed}"])
+    return run_task(cfg, run)
 
 
 def mvlab(run: Path, cache: Path, *overrides: str) -> dict:
@@ -66,16 +45,52 @@ def mvlab(run: Path, cache: Path, *overrides: str) -> dict:
 def runs(tmp_path_factory) -> tuple[Path, dict]:
     root = tmp_path_factory.mktemp("runs")
     cache = root / "cache"
+    boxes = root / "boxes"
+    for name, size in {"box_a": (0.05, 0.04, 0.07), "box_b": (0.06, 0.05, 0.05),
+                       "box_c": (0.045, 0.045, 0.09)}.items():
+        (boxes / name).mkdir(parents=True)
+        write_box_urdf(boxes / name / f"{name}.urdf", name, size)
+    grasp = root / "grasp"
     summaries = {
         "orthographic": mvlab(root / "table" / "ortho", cache, "task=open_ended",
                               "experiments=2", "views=orthographic"),
         "sphere": mvlab(root / "table" / "sphere", cache, "task=open_ended", "experiments=2",
                         "views=sphere"),
         "offline": mvlab(root / "table" / "offline", cache, "task=offline_cv", "task.folds=3"),
-        "pile": grasp_eval_run(root / "grasp" / "pile", "pile"),
-        "clutter": grasp_eval_run(root / "grasp" / "clutter", "clutter"),
+        "pile": grasp_eval_run(grasp / "pile", boxes, "pile", "[antipodal,ours_topdown]", 2),
+        "pile_seed3": grasp_eval_run(grasp / "pile-seed3", boxes, "pile", "[antipodal]", 3),
+        "isolated": grasp_eval_run(grasp / "isolated", boxes, "isolated", "[antipodal]", 2),
     }
+    # the same seed again (the same scenes): counts once, as the newer run
+    summaries["repeat"] = grasp_eval_run(grasp / "repeat" / "pile", boxes, "pile",
+                                         "[antipodal]", 2)
+    # an unfinished run: left out with a line
+    shutil.copytree(grasp / "isolated", grasp / "failed")
+    failed = json.loads((grasp / "failed" / "summary.json").read_text())
+    (grasp / "failed" / "summary.json").write_text(json.dumps({**failed, "status": "error"}))
     return root, summaries
+
+
+def table_rows(text: str, first_column: str) -> list[dict[str, str]]:
+    """The rows of the first markdown table in ``text`` whose header starts with
+    ``first_column``, as dicts by column name."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"| {first_column} "))
+    columns = [cell.strip() for cell in lines[start].split("|")[1:-1]]
+    rows = []
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        rows.append(dict(zip(columns, (c.strip() for c in line.split("|")[1:-1]), strict=True)))
+    return rows
+
+
+def cell(successes: int, attempts: int) -> str:
+    from mvlab.episodes.grasp_eval import wilson_interval
+
+    low, high = wilson_interval(successes, attempts)
+    return (f"{100 * successes / attempts:.1f} ({successes}/{attempts}) "
+            f"[{100 * low:.1f}-{100 * high:.1f}]")
 
 
 def test_report_tables_match_the_summaries_and_figures_are_small_pngs(runs, tmp_path):
@@ -105,23 +120,39 @@ def test_report_tables_match_the_summaries_and_figures_are_small_pngs(runs, tmp_
     accuracy = f"{summaries['offline']['instance_accuracy']:.4f}".rstrip("0")
     table_one = report.split("Offline evaluation (Table I)")[1].split("Every run")[0]
     assert "| instance accuracy" in table_one and accuracy in table_one
-    # grasping: pile before clutter, success rate as % (successes/attempts), per method
-    lines = report.split("Grasp evaluation (Table III)")[1].splitlines()
-    header = next(line for line in lines if line.startswith("| method"))
-    columns = [cell.strip() for cell in header.split("|")[1:-1]]
-    rows = [dict(zip(columns, (cell.strip() for cell in line.split("|")[1:-1]), strict=True))
-            for line in lines if line.startswith(("| Ours", "| Antipodal"))]
-    assert [(row["method"], row["scenario"]) for row in rows] == [
-        ("Antipodal (analytic)", "pile"), ("Ours", "pile"), ("Antipodal (analytic)", "clutter"),
-        ("Ours", "clutter")]
-    for row, method in zip(rows[:2], ("antipodal", "ours"), strict=True):
-        figures = summaries["pile"]["methods"][method]
-        low, high = figures["success_ci95"]
-        assert row["success rate (%)"] == (f"{100 * figures['success_rate']:.1f} "
-                                           f"({figures['successes']}/{figures['attempts']})")
-        assert row["95% CI"] == f"{100 * low:.1f}-{100 * high:.1f}"
-        assert row["rounds cleared"] == f"{figures['rounds_cleared']}/2"
-    names = ("learning_curves", "alc_aic", "confusion", "grasp_per_object", "grasp_failures")
+
+    # grasping: pile seeds 2 and 3 pooled, the repeat of seed 2 counted once (the newer run),
+    # the failed run left out; Table III cells and the full table from the summaries' counts
+    grasping = report.split("Grasp evaluation (Table III)")[1]
+    pile = [summaries["repeat"]["methods"]["antipodal"],
+            summaries["pile_seed3"]["methods"]["antipodal"]]
+    assert summaries["repeat"]["methods"]["antipodal"]["successes"] == \
+        summaries["pile"]["methods"]["antipodal"]["successes"]  # same seed, same scenes
+    successes, attempts = sum(m["successes"] for m in pile), sum(m["attempts"] for m in pile)
+    isolated = summaries["isolated"]["methods"]["antipodal"]
+    topdown = summaries["pile"]["methods"]["ours_topdown"]
+    three = table_rows(grasping, "method")
+    assert len(three) == 2 and three[0]["method"] == "Antipodal (analytic)"
+    assert three[0]["pile"] == cell(successes, attempts)
+    assert three[0]["isolated"] == cell(isolated["successes"], isolated["attempts"])
+    assert three[1]["method"].startswith("Ours (top-down), ")
+    assert three[1]["pile"] == cell(topdown["successes"], topdown["attempts"])
+    assert three[1]["isolated"] == "-"
+    full = table_rows(grasping.split("Every figure")[1], "method")
+    assert [(row["method"], row["scenario"], row["seeds"]) for row in full] == [
+        ("Antipodal (analytic)", "isolated", "2"), ("Antipodal (analytic)", "pile", "2, 3"),
+        ("Ours (top-down)", "pile", "2")]
+    assert full[1]["success rate (%)"] == f"{100 * successes / attempts:.1f} " \
+                                          f"({successes}/{attempts})"
+    assert full[1]["rounds cleared"] == f"{sum(m['rounds_cleared'] for m in pile)}/2"
+    assert f"{root / 'grasp' / 'pile'}: its antipodal rounds left out" in grasping
+    assert f"{root / 'grasp' / 'failed'}: left out, summary.json status is 'error'" in report
+    assert f"{root / 'grasp' / 'failed'}: left out" in result.stdout
+    assert "Made by `.venv/bin/python -m analysis.report " in grasping
+    assert f"from 4 runs: `{root / 'grasp' / 'isolated'}`" in grasping
+
+    names = ("learning_curves", "alc_aic", "confusion", "grasp_success", "grasp_per_object",
+             "grasp_failures")
     for name in names:
         path = out / f"{name}.png"
         assert path.stat().st_size < 200_000, f"{path} is {path.stat().st_size} bytes"
@@ -134,8 +165,31 @@ def test_report_tables_match_the_summaries_and_figures_are_small_pngs(runs, tmp_
     assert text.startswith("intro\n<!-- report:open_ended -->\n") and "old table" not in text
     assert "prose kept\n" in text and text.endswith("<!-- /report:grasping -->\nend\n")
     assert "](docs/figures/learning_curves.png)" in text
-    assert "](docs/figures/grasp_failures.png)" in text and "| clutter" in text
+    block = text.split("<!-- report:grasping -->")[1]
+    assert "](docs/figures/grasp_success.png)" in block and cell(successes, attempts) in block
+    assert "Made by `.venv/bin/python -m analysis.report " in block
     assert "Table I" not in text  # no offline block in this README: nothing added
+
+
+def test_a_missing_recording_set_is_one_line_and_its_block_stays(runs, tmp_path):
+    root, _ = runs
+    readme = tmp_path / "README.md"
+    readme.write_text("<!-- report:open_ended -->\nmeasured elsewhere\n<!-- /report:open_ended -->"
+                      "\n<!-- report:grasping -->\n<!-- /report:grasping -->\n")
+    out = tmp_path / "figures"
+    result = subprocess.run(
+        [sys.executable, "-m", "analysis.report", str(tmp_path / "nowhere"), str(root / "grasp"),
+         "-o", str(out), "--readme", str(readme)], cwd=REPO, capture_output=True, text=True,
+        timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    lines = result.stdout.splitlines()
+    assert f"{tmp_path / 'nowhere'}: no such directory" in lines
+    assert ("no open_ended runs in these recordings: Table II, learning curves, ALC/AIC and "
+            "confusion figures not made") in lines
+    assert f"{readme}: block report:open_ended kept as it was (no runs for it)" in lines
+    assert "measured elsewhere" in readme.read_text()
+    assert "| Antipodal (analytic) " in readme.read_text().split("report:grasping")[1]
+    assert not (out / "learning_curves.png").exists() and (out / "grasp_success.png").exists()
 
 
 def test_report_names_roots_without_runs(tmp_path):
