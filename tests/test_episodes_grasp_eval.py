@@ -9,6 +9,8 @@ from hydra import compose, initialize_config_dir
 
 from mvlab.episodes.grasp_eval import EvalSettings, run_round, summarize, wilson_interval
 from mvlab.episodes.picking import PickResult, make_method, make_picker
+from mvlab.grasp.checkpoint import load_checkpoint
+from mvlab.grasp.inference import predict_grasp_maps
 from mvlab.record import Recording
 from mvlab.run.app import CONF_DIR, run_task
 from mvlab.run.config import register_configs
@@ -159,6 +161,7 @@ def test_network_attempts_record_their_grasp_view_and_q_map(box_root, tmp_path):
                          "task.method=[ours]", f"task.object_root={box_root}",
                          "task.progress=false", "task.record_frames=false", "seed=2")
     run_task(cfg, tmp_path)
+    net = load_checkpoint(Path(cfg.grasp_checkpoint))[0]
     with Recording(tmp_path / "session.mcap") as rec:
         attempts = {m.log_time: m.value for m in rec.messages("/grasp/attempt")}
         views = {m.log_time: m for m in rec.messages("/grasp/view")}
@@ -169,4 +172,6 @@ def test_network_attempts_record_their_grasp_view_and_q_map(box_root, tmp_path):
         key = attempts[t]["view"]["key"]
         assert views[t].frame_id == maps[t].frame_id == key
         assert views[t].value.shape == maps[t].value.shape == (64, 64)
-        assert 0.0 <= float(maps[t].value.min()) and float(maps[t].value.max()) <= 1.0
+        # the recorded Q map is the network's on the recorded view (the pair rerun draws)
+        [predicted], _ = predict_grasp_maps(net, views[t].value[None])
+        np.testing.assert_allclose(maps[t].value, predicted.quality, atol=1e-6)

@@ -10,6 +10,7 @@ from mvlab.grasp.detection import GraspDetector
 from mvlab.views import OrthographicSetup
 
 SHIPPED = Path(__file__).resolve().parents[1] / "mvlab/models/weights/grasp_net.pt"
+BOX_ROTATION = Rotation.from_euler("xyz", [0.3, -0.2, 1.1]).as_matrix()
 
 
 def box_cloud(rng, size=(0.06, 0.04, 0.10), n=4000):
@@ -17,8 +18,7 @@ def box_cloud(rng, size=(0.06, 0.04, 0.10), n=4000):
     face = rng.integers(0, 3, n)
     pts = rng.uniform(-0.5, 0.5, (n, 3)) * size
     pts[np.arange(n), face] = np.sign(rng.uniform(-1, 1, n)) * np.array(size)[face] / 2
-    rot = Rotation.from_euler("xyz", [0.3, -0.2, 1.1]).as_matrix()
-    return pts @ rot.T + [0.5, 0.1, 0.7]
+    return pts @ BOX_ROTATION.T + [0.5, 0.1, 0.7]
 
 
 def test_detected_grasps_lie_on_the_object_and_approach_along_the_view(rng):
@@ -33,7 +33,7 @@ def test_detected_grasps_lie_on_the_object_and_approach_along_the_view(rng):
         if g.is_valid:
             approach = Rotation.from_quat(g.quaternion).as_matrix()[:, 2]
             np.testing.assert_allclose(approach, view_z, atol=1e-6)
-    assert detection.seconds["total"] > 0
-    assert detection.view == int(np.argmax(
-        [-(p[p > 0] / p.sum() * np.log2(p[p > 0] / p.sum())).sum()
-         for p in detection.views.grasp.depth]))
+    assert set(detection.seconds) == {"views", "network", "decode", "total"}
+    # the highest-entropy view sees the largest face (6 x 10 cm, 159 pixels against 96 and 60):
+    # it looks along the box's 4 cm axis
+    assert abs(view_z @ BOX_ROTATION[:, 1]) > 0.99

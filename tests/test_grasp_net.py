@@ -81,4 +81,6 @@ def test_reconstruction_weight_zero_switches_the_term_off() -> None:
     out = model(depth)
     targets = out.maps().detach()
     assert grasp_loss(out, targets, depth, 0.0).item() == pytest.approx(0.0, abs=1e-12)
-    assert grasp_loss(out, targets, depth, 1.0).item() > 0.0
+    # maps equal to the targets: what is left is the reconstruction term, linear in its weight
+    one = grasp_loss(out, targets, depth, 1.0).item()
+    assert one > 0.0 and grasp_loss(out, targets, depth, 2.5).item() == pytest.approx(2.5 * one)

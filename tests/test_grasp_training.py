@@ -41,7 +41,12 @@ def test_two_epochs_lower_the_validation_loss() -> None:
     assert len(metrics["val_loss"]) == 2 and len(metrics["val_success_rate"]) == 2
     assert metrics["val_loss"][1] < metrics["val_loss"][0]
     assert metrics["train_loss"][1] < metrics["train_loss"][0]
-    assert all(0.0 <= r <= 1.0 for r in metrics["val_success_rate"])
+    # the model ends with the best epoch's weights: validating it again gives that epoch's figures
+    _, val_idx = split_indices(250, settings.val_fraction, settings.seed)
+    best = metrics["best_epoch"]
+    again = validate(model, [samples[i] for i in val_idx], settings)
+    assert again == pytest.approx((metrics["val_loss"][best], metrics["val_success_rate"][best],
+                                   metrics["val_strict_success_rate"][best]))
     maps, recon = predict_grasp_maps(model, np.stack([s.depth for s in samples[:3]]))
     assert len(maps) == 3 and recon.shape == (3, 32, 32)
     assert all(isinstance(g, Grasp2D) for g in predict_grasps(model, samples[0].depth))
@@ -117,5 +122,5 @@ def test_training_fits_an_easy_box_set_on_held_in_views() -> None:
     metrics = train_grasp_net(model, samples, settings)
     held_in = validate(model, samples, settings)
     assert held_in[1] >= 0.8 > before  # jaw = width / 2 against any positive of the view
-    assert 0 <= metrics["best_epoch"] < 40
-    assert metrics["val_success_rate"][metrics["best_epoch"]] == max(metrics["val_success_rate"])
+    rates = metrics["val_success_rate"]
+    assert metrics["best_epoch"] == rates.index(max(rates))  # the first epoch at the best rate

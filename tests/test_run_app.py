@@ -32,7 +32,10 @@ def test_scene_capture_run_dir_and_determinism(tmp_path):
         assert {"session.mcap", "summary.json", ".hydra"} <= {p.name for p in run_dir.iterdir()}
         runs.append(run_dir)
     summary = json.loads((runs[0] / "summary.json").read_text())
-    assert summary["status"] == "ok" and summary["object_clouds"] >= 1
+    with Recording(runs[0] / "session.mcap") as rec:
+        clouds = len(list(rec.messages("/objects/cloud")))
+    # three objects in a pile (the default scene), each of them seen by the fixed camera
+    assert summary["status"] == "ok" and summary["object_clouds"] == clouds == 3
     meta = read_metadata(runs[0] / "session.mcap")
     assert meta["task"] == "scene_capture" and str(meta["seed"]) == "4"
     assert "object_set: random_urdfs" in read_config(runs[0] / "session.mcap")

@@ -103,12 +103,17 @@ def test_train_grasp_writes_a_loadable_checkpoint_and_summary(grasp_data, tmp_pa
                         "task.min_score=0.0",
                         f"task.output={output}", f"cache_dir={root / 'cache'}")
     written = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert written["status"] == "ok" and 0.0 <= written["val_success_rate"] <= 1.0
+    assert written["status"] == "ok"
+    assert written["val_success_rate"] == written["val_success_rate_per_epoch"][0]
+    hits = written["val_success_rate"] * written["val_size"]  # top-1 per validation view
+    assert hits == pytest.approx(round(hits))
     assert written["dataset"]["views"] == written["train_size"] + written["val_size"]
     assert len(written["train_loss"]) == len(written["val_loss"]) == 1
     model, config, metrics = load_checkpoint(output)
     assert metrics["val_success_rate"] == result["val_success_rate"]
-    assert config["grasp_resolution"] == 64 and config["jaw_px"] > 0
+    # the rectangle jaw is the pad width (27 mm) in pixels of the 0.45 m, 64-pixel grasp view
+    assert config["grasp_resolution"] == 64
+    assert config["jaw_px"] == pytest.approx(0.027 / (0.45 / 64))
     assert model.config.max_width_px == pytest.approx(0.14 / (0.45 / 64))
     assert output.stat().st_size < 10 * 2**20
     assert load_checkpoint(tmp_path / "run" / "grasp_net.pt")[2] == metrics

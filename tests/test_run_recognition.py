@@ -72,11 +72,22 @@ def test_open_ended_records_reproduce_summary_and_are_deterministic(tmp_path, ca
         tmp_path / "b" / "session.mcap")
 
 
-def test_replayed_dataset_reproduces_the_dataset_run(tmp_path, cache):
+def test_a_recording_of_the_same_clouds_replays_to_the_dataset_run(tmp_path, cache):
+    from mvlab.data.sources import RecordedViews
+    from mvlab.record import Recorder
+
     direct = mvlab(tmp_path / "direct", cache, "task=open_ended", "experiments=1", *FAST_RGB)
-    dataset = next((cache / "datasets").glob("synthetic-*.mcap"))
+    dataset = RecordedViews(next((cache / "datasets").glob("synthetic-*.mcap")))
+    captured = tmp_path / "captured.mcap"  # the labelled clouds in a recording of their own
+    with Recorder(captured, task="scene_capture", seed=0, config_yaml="") as rec:
+        for i, view in enumerate(dataset):
+            rec.log_object(view.points, view.colors, 1000 * i, object_id=f"0:{i}",
+                           category=view.category, instance=view.instance_id,
+                           view_id=view.view_id, episode=0)
     replay = mvlab(tmp_path / "replay", cache, "task=open_ended", "experiments=1", *FAST_RGB,
-                   "source=replay", f"source.path={dataset}")
+                   "source=replay", f"source.path={captured}")
+    assert replay["dataset"] != direct["dataset"]  # another file was read
+    assert replay["views"] == direct["views"] == 54
     assert replay["experiments"] == direct["experiments"]
 
 
@@ -140,14 +151,17 @@ def test_offline_cv_and_good_baseline(tmp_path, cache):
 def test_depth_modality_uses_the_grasp_checkpoint(tmp_path, cache):
     from mvlab.grasp.checkpoint import save_checkpoint
     from mvlab.models.grasp_net import build_grasp_net
+    from mvlab.record.digest import file_digest
 
     checkpoint = tmp_path / "net.pt"
     net = build_grasp_net(seed=0)
     save_checkpoint(checkpoint, net, net.config.to_dict(), {"note": "untrained"})
     summary = mvlab(tmp_path / "depth", cache, "task=open_ended", "experiments=1",
                     "modality=depth", "views=orthographic", f"grasp_checkpoint={checkpoint}")
-    assert summary["experiments"][0]["alc"] >= 1
-    assert summary["representation"]["encoder"]["depth"]["name"] == "grasp_net"
+    experiment = summary["experiments"][0]
+    assert (experiment["alc"], experiment["stop_reason"]) == (3, "all_learned")  # of 3
+    assert summary["representation"]["encoder"]["depth"] == {
+        "name": "grasp_net", "weights": file_digest(checkpoint)}
 
 
 class MeanDepthEncoder:
