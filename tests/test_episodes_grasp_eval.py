@@ -16,7 +16,12 @@ from mvlab.run.app import CONF_DIR, run_task
 from mvlab.run.config import register_configs
 from mvlab.run.tasks.grasp_eval import summary_from_recording
 from mvlab.run.validate import SettingsError, check_settings
-from mvlab.sim.feasibility import Infeasible, placement_check
+from mvlab.sim.feasibility import (
+    Infeasible,
+    clearing_width,
+    placement_check,
+    points_between_fingers,
+)
 from mvlab.sim.grasp_execution import BasketRegion, execute_grasp
 from mvlab.sim.gripper import Gripper
 from mvlab.sim.objects import ObjectSpec
@@ -111,6 +116,34 @@ def test_feasibility_rejects_from_below_and_a_neighbour_a_miss_is_not_lifted(box
         missed = execute_grasp(world.client, gripper, grasp + [0.0, -0.12, 0.0], down, 0.05,
                                target, basket)
         assert missed.reason == "nothing_grasped" and not missed.lifted
+
+
+def test_feasibility_needs_observed_points_between_the_fingers_and_free_fingers(boxes):
+    """boxes[0] is 5 x 4 x 7 cm; a top-down grasp 2 cm below its top, closing along world x."""
+    with World() as world:
+        z = world.table_top_z
+        target = world.load_object(boxes[0], (0.55, 0.0, z + 0.035))
+        gripper = Gripper(world.client)
+        down = np.array([1.0, 0.0, 0.0, 0.0])
+        grasp = np.array([0.55, 0.0, z + 0.05])
+        # the top face as a camera above sees it: a 5 x 4 cm grid of points at z + 7 cm
+        u, v = np.meshgrid(np.linspace(-0.025, 0.025, 11), np.linspace(-0.02, 0.02, 9))
+        top = np.column_stack([0.55 + u.ravel(), v.ravel(), np.full(u.size, z + 0.07)])
+        # the fingers span the palm face (5.6 cm behind the pads' centre) to the tips (1.9 cm
+        # past it): the top face, 2 cm above the centre, lies between them; the pad width
+        # (2.7 cm) keeps the rows with |y| <= 1.35 cm: 5 of 9 (0.5 cm apart)
+        assert points_between_fingers(top, grasp, down, 0.07, gripper.geometry) == 5 * 11
+        assert clearing_width(top, grasp, down, gripper.geometry) == pytest.approx(0.05)
+        assert placement_check(world.client, gripper, grasp, down, 0.05, target,
+                               cloud=top) is None
+        # the same grasp 12 cm beside the box closes on nothing the camera saw
+        beside = grasp + [0.0, -0.12, 0.0]
+        assert points_between_fingers(top, beside, down, 0.07, gripper.geometry) == 0
+        assert placement_check(world.client, gripper, beside, down, 0.05, target,
+                               cloud=top) == Infeasible.NOTHING_BETWEEN_FINGERS
+        # opened to 2 cm + the 2 cm margin, the fingers land inside the 5 cm box
+        assert placement_check(world.client, gripper, grasp, down, 0.02, target,
+                               cloud=top) == Infeasible.BLOCKED_AT_GRASP
 
 
 def test_wilson_interval():

@@ -34,6 +34,7 @@ from scipy.spatial.transform import Rotation
 
 from mvlab.grasp.representation import FINGER_RADIUS_M
 from mvlab.sim.antipodal import AnalyticSettings, analyse_grasps
+from mvlab.sim.feasibility import gripper_blocked
 from mvlab.sim.grasp_execution import GraspResult, GraspSettings, LiftSettings, lift_test
 from mvlab.sim.gripper import Gripper, GripperGeometry, clear_of_floor
 from mvlab.sim.objects import ObjectSpec
@@ -286,10 +287,11 @@ def _label_view(world: World, gripper: Gripper, state: int, body: int, view: Gra
     widths = np.where(np.isfinite(analysis.width_m), analysis.width_m, settings.gripper.stroke_m)
     quats = Rotation.from_matrix(rotations).as_quat(canonical=True)
     # Rays starting inside a body (a palm corner below the table top) report no hit: the
-    # placement check catches what the sweep rays cannot.
+    # opened gripper placed at the pose must touch nothing, the target included.
+    opening = np.clip(widths + settings.execution.width_margin_m, 0.0, settings.gripper.stroke_m)
     valid = np.array([i for i in np.flatnonzero(analysis.valid)
-                      if not _blocked(world, gripper, positions[i], quats[i], widths[i], settings)],
-                     dtype=np.int64)
+                      if gripper_blocked(world.client, gripper, [(positions[i], quats[i])],
+                                         opening[i], [set()]) is None], dtype=np.int64)
     p.restoreState(state, physicsClientId=world.client)
     score = np.zeros(len(pixels))
     score[valid] = analysis.score[valid]
@@ -328,16 +330,6 @@ def _generate(world: World, objects: Sequence[ObjectSpec], settings: LabellingSe
             return scene
     raise ValueError(f"no {kind} scene of {count} objects after {settings.scene_redraws} draws "
                      f"(scene_redraws): {error}")
-
-
-def _blocked(world: World, gripper: Gripper, position: np.ndarray, orientation: np.ndarray,
-             width_m: float, settings: LabellingSettings) -> bool:
-    """Whether the gripper, opened as for the attempt and placed at the grasp pose, touches
-    anything, the target included (the caller restores the saved state afterwards)."""
-    opening = settings.gripper.clamp_width(width_m + settings.execution.width_margin_m)
-    gripper.teleport(position, orientation, opening)
-    p.performCollisionDetection(physicsClientId=world.client)
-    return bool(gripper.bodies_in_contact())
 
 
 def _object_views(cloud: ObjectCloud, spec: ObjectSpec, episode: int,

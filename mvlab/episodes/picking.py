@@ -13,9 +13,10 @@ Methods (``make_method``):
   order of falling viewpoint entropy; the grasp network on a view, its decoded grasps (top_k)
   lifted to the world as the training labels are (the nearest visible surface, then
   ``GraspSettings.grasp_depth_m`` further along the approach, a descending grasp backed off
-  until the open gripper clears the table: ``mvlab.sim.gripper.clear_of_floor``) and tried in
-  order of quality until one is feasible
-  (``mvlab.sim.feasibility``); the next view only when none is.
+  until the open gripper clears the table: ``mvlab.sim.gripper.clear_of_floor``), opened at
+  least as wide as the observed cloud needs (``clearing_width``), and tried in order of
+  quality until one is feasible (``mvlab.sim.feasibility``: observed points between the pads,
+  the open gripper free); the next view only when none is.
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
 * ``ours_random``: the same on the setup's views in a random order (a random feasible view).
 * ``antipodal``: the analytic baseline of ``mvlab.grasp.antipodal``, same feasibility check.
@@ -41,7 +42,7 @@ from mvlab.grasp.inference import predict_grasp_maps
 from mvlab.grasp.representation import Grasp2D, Grasp6D, grasp_to_world, metric_depth_image
 from mvlab.models.grasp_net import GraspNet
 from mvlab.record.schemas import GRASP_QUALITY_TOPIC, GRASP_VIEW_TOPIC
-from mvlab.sim.feasibility import MAX_APPROACH_UP, placement_check
+from mvlab.sim.feasibility import MAX_APPROACH_UP, clearing_width, placement_check
 from mvlab.sim.grasp_execution import BasketRegion, GraspSettings, execute_grasp
 from mvlab.sim.gripper import Gripper, clear_of_floor
 from mvlab.sim.perception import ObjectCloud, segment_by_mask
@@ -55,6 +56,9 @@ from mvlab.views.viewpoints import OrthographicSetup, camera_rotations
 
 METHODS = ("ours", "ours_topdown", "ours_random", "antipodal", "scene_topdown")
 NO_GRASP = "no_grasp"
+TOP_K = 20
+"""Decoded grasps a network method tries per view: most of a view's peaks lie where the
+observed cloud has nothing between the pads, so a longer list finds a feasible one more often."""
 FLIP = np.diag([1.0, -1.0, -1.0])  # a camera looking from the opposite side (right-handed)
 
 
@@ -145,7 +149,7 @@ class ViewGraspMethod:
     setup: ViewpointSetup = field(default_factory=OrthographicSetup)
     views: str = "entropy"
     projection: ProjectionSettings = field(default_factory=ProjectionSettings)
-    decode: DecodeSettings = field(default_factory=lambda: DecodeSettings(top_k=5))
+    decode: DecodeSettings = field(default_factory=lambda: DecodeSettings(top_k=TOP_K))
     execution: GraspSettings = field(default_factory=GraspSettings)
     max_approach_up: float = MAX_APPROACH_UP
 
@@ -186,7 +190,7 @@ class ViewGraspMethod:
         for index in order.tolist():
             found = first_feasible_grasp(self.net, self.decode, self.execution,
                                          self.max_approach_up, world, gripper, body, batch,
-                                         index)
+                                         index, cloud.points)
             if found is not None:
                 key = f"{index}{'-flipped' if flipped[index] else ''}"
                 return _decision(*found, {"setup": setup_name, "index": int(index), "key": key},
@@ -196,13 +200,14 @@ class ViewGraspMethod:
 
 def first_feasible_grasp(net: GraspNet, decode: DecodeSettings, execution: GraspSettings,
                          max_approach_up: float, world: World, gripper: Gripper, body: int,
-                         batch: ViewBatch, index: int, keep: np.ndarray | None = None
+                         batch: ViewBatch, index: int, cloud: np.ndarray,
+                         keep: np.ndarray | None = None
                          ) -> tuple[Grasp2D, np.ndarray, Grasp6D, np.ndarray] | None:
     """The network's decoded grasps of view ``index`` lifted to the world (nearest visible
     surface, ``execution.grasp_depth_m`` further along the approach, backed off the table),
-    in order of quality: the first feasible one as (image grasp, pads' position (3,) metres,
-    world grasp, the view's Q map (k, k)), or None. ``keep`` (k, k) bool: pixels where grasps
-    may lie (None: all)."""
+    in order of quality: the first feasible one (``placement_check`` with the target's observed
+    cloud (N, 3)) as (image grasp, pads' position (3,) metres, world grasp, the view's Q map
+    (k, k)), or None. ``keep`` (k, k) bool: pixels where grasps may lie (None: all)."""
     maps, _ = predict_grasp_maps(net, batch.depth[index : index + 1])
     view_maps = maps[0] if keep is None else replace(maps[0], quality=maps[0].quality * keep)
     image_grasps = decode_grasps(view_maps, net.config.max_width_px, decode)
@@ -217,8 +222,12 @@ def first_feasible_grasp(net: GraspNet, decode: DecodeSettings, execution: Grasp
         position = clear_of_floor(
             world_grasp.position + execution.grasp_depth_m * rotation[:, 2],
             rotation[None], gripper.geometry, world.table_top_z)[0]
+        # open at least as far as the observed cloud needs (a predicted width can fall short)
+        width = max(world_grasp.width, clearing_width(cloud, position, world_grasp.quaternion,
+                                                      gripper.geometry))
+        world_grasp = replace(world_grasp, width=width)
         if placement_check(world.client, gripper, position, world_grasp.quaternion,
-                           world_grasp.width, body, execution, max_approach_up) is None:
+                           world_grasp.width, body, execution, max_approach_up, cloud) is None:
             return g, position, world_grasp, view_maps.quality
     return None
 
@@ -249,7 +258,7 @@ class SceneGraspMethod:
     net: GraspNet
     name: str = "scene_topdown"
     projection: ProjectionSettings = field(default_factory=ProjectionSettings)
-    decode: DecodeSettings = field(default_factory=lambda: DecodeSettings(top_k=5))
+    decode: DecodeSettings = field(default_factory=lambda: DecodeSettings(top_k=TOP_K))
     execution: GraspSettings = field(default_factory=GraspSettings)
     max_approach_up: float = MAX_APPROACH_UP
 
@@ -268,7 +277,7 @@ class SceneGraspMethod:
             return None
         found = first_feasible_grasp(self.net, self.decode, self.execution,
                                      self.max_approach_up, world, gripper, body, batch, 0,
-                                     keep=target.depth[0] > 0)
+                                     cloud.points, keep=target.depth[0] > 0)
         if found is None:
             return None
         return _decision(*found, {"setup": self.name, "index": 0, "key": "scene"},
@@ -294,7 +303,8 @@ class AntipodalMethod:
         for grasp in grasps[: self.max_tries]:
             orientation = Rotation.from_matrix(grasp.rotation).as_quat(canonical=True)
             if placement_check(world.client, gripper, grasp.centre, orientation, grasp.width,
-                               body, self.execution, self.max_approach_up) is not None:
+                               body, self.execution, self.max_approach_up,
+                               cloud.points) is not None:
                 continue
             return GraspDecision(
                 position=grasp.centre, orientation=orientation, width_m=grasp.width,
@@ -312,7 +322,7 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
 
     The network methods need ``net`` (for scene_topdown the scene-view network); setup /
     projection / decode default to the orthographic setup, the default projection and
-    DecodeSettings(top_k=5); execution is the GraspSettings
+    DecodeSettings(top_k=TOP_K); execution is the GraspSettings
     the picker executes with (its width margin and pre-grasp distance shape the check).
     """
     execution = execution or GraspSettings()
@@ -326,10 +336,10 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
         raise ValueError(f"grasp method {name!r} needs the grasp network (net=...)")
     if name == "scene_topdown":
         return SceneGraspMethod(net=net, projection=projection or ProjectionSettings(),
-                                decode=decode or DecodeSettings(top_k=5), execution=execution,
+                                decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
                                 max_approach_up=max_approach_up)
     return ViewGraspMethod(
         name=name, net=net, setup=setup or OrthographicSetup(), views=views[name],
         projection=projection or ProjectionSettings(),
-        decode=decode or DecodeSettings(top_k=5), execution=execution,
+        decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
         max_approach_up=max_approach_up)

@@ -293,9 +293,9 @@ class GraspEvalTask:
 
     scenario: isolated | packed | pile | clutter (protocols in mvlab/episodes/grasp_eval.py);
     method: one of ours | ours_topdown | ours_random | antipodal | scene_topdown, or a list;
-    grasp_views: the viewpoint setup of the network methods (orthographic: the paper's; the
-    shipped network was trained on sphere grasp views, README "Grasp evaluation" has both;
-    recognition ``views`` do not matter);
+    grasp_views: the viewpoint setup of the network methods (default sphere: the views the
+    shipped network was trained on; orthographic: the paper's, README "Grasp evaluation" has
+    both; recognition ``views`` do not matter);
     object_set: ycb (the directory object_root) or library_heldout (procedural-library
     instances grasp_data never trains on: indices [dataset.instances_per_category, + heldout_
     instances) of every category); rounds: None = the scenario's default (isolated 10 per
@@ -307,7 +307,7 @@ class GraspEvalTask:
     name: str = "grasp_eval"
     scenario: str = "isolated"
     method: Any = "ours"
-    grasp_views: ViewSetupName = ViewSetupName.orthographic
+    grasp_views: ViewSetupName = ViewSetupName.sphere
     object_set: str = "ycb"
     object_root: str = "../shared/ycb"
     heldout_instances: int = 2
@@ -315,7 +315,7 @@ class GraspEvalTask:
     attempts_per_placement: int = 3
     crowded_objects: int = 5
     clutter_objects: int = 15
-    top_k: int = 5
+    top_k: int = 20
     max_approach_up: float = 0.0
     record_frames: bool = True
     progress: bool = True
@@ -332,8 +332,8 @@ class ClearTableTask:
     name order); teach_views: views of other instances the user teaches each category with;
     ask_below: the robot asks when its confidence (posterior margin of the top two categories,
     [0, 1]) is below it; method: the grasp method (``mvlab.episodes.picking``); grasp_views:
-    its viewpoint setup (the paper's orthographic; the shipped network was trained on sphere
-    grasp views; recognition uses ``views``).
+    its viewpoint setup (default sphere: the views the shipped network was trained on;
+    orthographic: the paper's; recognition uses ``views``).
     """
 
     name: str = "clear_table"
@@ -345,7 +345,7 @@ class ClearTableTask:
     ask_below: float = 0.3
     rounds: int = 1
     method: str = "ours"
-    grasp_views: ViewSetupName = ViewSetupName.orthographic
+    grasp_views: ViewSetupName = ViewSetupName.sphere
     object_set: str = "synthetic"
     representation: RepresentationName = RepresentationName.learned
     alpha: float = 1e-6  # as for open_ended

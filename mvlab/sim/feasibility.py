@@ -1,6 +1,9 @@
 """Whether a gripper can be placed for a grasp (paper V-D: "kinematically feasible and collision
-free"): the approach does not come from below the table, and the opened gripper at the pre-grasp
-and grasp poses touches nothing but the target (table, baskets, other objects).
+free"): the approach does not come from below the table; the object's observed cloud has points
+between the opened fingers (a grasp closing on empty space is no grasp: the check GPD-style
+detectors make on the cloud); the opened gripper touches nothing at the
+grasp pose (the target included: an open finger inside the object would push it on the way in)
+and nothing but the target at the pre-grasp pose (table, baskets, other objects).
 
 The approach is the gripper's +Z axis; it comes from below the table when its world z component
 is above ``max_approach_up`` (0: any rising approach). The collision check teleports the gripper
@@ -17,7 +20,7 @@ import numpy as np
 import pybullet as p
 
 from mvlab.sim.grasp_execution import GraspSettings
-from mvlab.sim.gripper import Gripper
+from mvlab.sim.gripper import Gripper, GripperGeometry
 
 MAX_APPROACH_UP = 0.0
 """Default largest world z component of a feasible approach direction (unit vector)."""
@@ -27,6 +30,7 @@ class Infeasible(StrEnum):
     """Why a grasp placement was rejected (recorded reason strings)."""
 
     FROM_BELOW = "approach_from_below"
+    NOTHING_BETWEEN_FINGERS = "nothing_between_fingers"
     BLOCKED_AT_GRASP = "blocked_at_grasp"
     BLOCKED_AT_PREGRASP = "blocked_at_pregrasp"
 
@@ -42,16 +46,46 @@ def approach_allowed(cam_to_world: np.ndarray, max_approach_up: float) -> np.nda
     return np.asarray(cam_to_world)[:, 2, 2] <= max_approach_up
 
 
+MIN_POINTS_BETWEEN_FINGERS = 5
+"""Observed cloud points a feasible grasp needs between the opened fingers."""
+
+
+def points_between_fingers(points: np.ndarray, position: np.ndarray, orientation: np.ndarray,
+                        opening_m: float, geometry: GripperGeometry) -> int:
+    """Points of an (N, 3) world cloud (metres) between the fingers opened to ``opening_m`` (GPD's
+    closing region: |x| <= opening / 2, |y| <= pad width / 2, palm face <= z <= fingertips in
+    the grasp frame). A partial view often shows only the top of what the pads will hold, so
+    the region spans the fingers' whole depth, not only the pads'."""
+    rotation = np.array(p.getMatrixFromQuaternion(list(map(float, orientation)))).reshape(3, 3)
+    local = (np.asarray(points, dtype=np.float64) - np.asarray(position, dtype=float)) @ rotation
+    inside = ((np.abs(local[:, 0]) <= opening_m / 2)
+              & (np.abs(local[:, 1]) <= geometry.pad_width_m / 2)
+              & (local[:, 2] >= geometry.palm_face_z_m) & (local[:, 2] <= geometry.fingertip_z_m))
+    return int(inside.sum())
+
+
+def clearing_width(points: np.ndarray, position: np.ndarray, orientation: np.ndarray,
+                   geometry: GripperGeometry) -> float:
+    """Opening (metres) the fingers need to pass the observed points of an (N, 3) world cloud on
+    the way in: twice the largest |x| of the points inside the fingers' slab (|y| <= pad width
+    / 2, palm face <= z <= fingertips, grasp frame); 0 when none lies there."""
+    rotation = np.array(p.getMatrixFromQuaternion(list(map(float, orientation)))).reshape(3, 3)
+    local = (np.asarray(points, dtype=np.float64) - np.asarray(position, dtype=float)) @ rotation
+    slab = ((np.abs(local[:, 1]) <= geometry.pad_width_m / 2)
+            & (local[:, 2] >= geometry.palm_face_z_m) & (local[:, 2] <= geometry.fingertip_z_m))
+    return float(2 * np.abs(local[slab, 0]).max()) if slab.any() else 0.0
+
+
 def gripper_blocked(client: int, gripper: Gripper, poses: Sequence[tuple[np.ndarray, np.ndarray]],
-                    opening_m: float, body: int) -> int | None:
+                    opening_m: float, allowed: Sequence[set[int]]) -> int | None:
     """Index of the first pose (position metres, quaternion [x, y, z, w]) at which the gripper,
-    opened to ``opening_m``, touches anything but ``body``; None when it touches nothing else.
-    Objects do not move (no simulation step)."""
+    opened to ``opening_m``, touches a body not in that pose's ``allowed`` set; None when none
+    does. Objects do not move (no simulation step)."""
     try:
-        for index, (position, orientation) in enumerate(poses):
+        for index, ((position, orientation), ok) in enumerate(zip(poses, allowed, strict=True)):
             gripper.teleport(position, orientation, opening_m)
             p.performCollisionDetection(physicsClientId=client)
-            if gripper.bodies_in_contact() - {body}:
+            if gripper.bodies_in_contact() - ok:
                 return index
         return None
     finally:
@@ -60,18 +94,23 @@ def gripper_blocked(client: int, gripper: Gripper, poses: Sequence[tuple[np.ndar
 
 def placement_check(client: int, gripper: Gripper, position: np.ndarray, orientation: np.ndarray,
                     width_m: float, body: int, settings: GraspSettings | None = None,
-                    max_approach_up: float = MAX_APPROACH_UP) -> Infeasible | None:
+                    max_approach_up: float = MAX_APPROACH_UP, cloud: np.ndarray | None = None,
+                    min_points: int = MIN_POINTS_BETWEEN_FINGERS) -> Infeasible | None:
     """Why a grasp (grasp-frame pose, requested opening in metres) cannot be placed on ``body``,
-    None when it can; the opening and pre-grasp pose are those ``execute_grasp`` uses."""
+    None when it can; the opening and pre-grasp pose are those ``execute_grasp`` uses. ``cloud``
+    (N, 3) world metres: the target's observed points (None: no between-fingers test)."""
     settings = settings or GraspSettings()
     approach = approach_direction(orientation)
     if approach[2] > max_approach_up:
         return Infeasible.FROM_BELOW
     opening = gripper.geometry.clamp_width(width_m + settings.width_margin_m)
     position = np.asarray(position, dtype=float)
+    if cloud is not None and points_between_fingers(cloud, position, orientation, opening,
+                                                 gripper.geometry) < min_points:
+        return Infeasible.NOTHING_BETWEEN_FINGERS
     pregrasp = position - settings.pregrasp_distance_m * approach
     hit = gripper_blocked(client, gripper, [(position, orientation), (pregrasp, orientation)],
-                          opening, body)
+                          opening, [set(), {body}])
     if hit is None:
         return None
     return (Infeasible.BLOCKED_AT_GRASP, Infeasible.BLOCKED_AT_PREGRASP)[hit]
