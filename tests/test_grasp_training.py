@@ -22,14 +22,27 @@ torch.set_num_threads(2)
 
 
 def test_split_is_deterministic_and_disjoint() -> None:
-    train, val = split_indices(100, 0.2, seed=5)
-    again_train, again_val = split_indices(100, 0.2, seed=5)
-    assert len(train) == 80 and len(val) == 20
+    train, val, test = split_indices(100, 0.2, seed=5)
+    again_train, again_val, _ = split_indices(100, 0.2, seed=5)
+    assert len(train) == 80 and len(val) == 20 and len(test) == 0
     assert set(train).isdisjoint(val) and set(train) | set(val) == set(range(100))
     np.testing.assert_array_equal(train, again_train)
     assert not np.array_equal(val, split_indices(100, 0.2, seed=6)[1])
     with pytest.raises(ValueError, match="empty"):
         split_indices(2, 0.2, seed=0)
+    with pytest.raises(ValueError, match="empty"):
+        split_indices(6, 0.2, seed=0, test_fraction=0.05)  # 0.3 of a group rounds to none
+
+
+def test_split_keeps_each_objects_views_together() -> None:
+    # 20 objects with 1..4 views each: whole objects go to train, validation or test
+    groups = [f"0:obj{k}" for k in range(20) for _ in range(1 + k % 4)]
+    train, val, test = split_indices(groups, 0.2, seed=1, test_fraction=0.1)
+    parts = [{groups[i] for i in part} for part in (train, val, test)]
+    assert [len(p) for p in parts] == [14, 4, 2]
+    assert parts[0].isdisjoint(parts[1]) and parts[0].isdisjoint(parts[2])
+    assert parts[1].isdisjoint(parts[2])
+    assert sorted(np.concatenate([train, val, test])) == list(range(len(groups)))
 
 
 def test_two_epochs_lower_the_validation_loss() -> None:
@@ -42,7 +55,7 @@ def test_two_epochs_lower_the_validation_loss() -> None:
     assert metrics["val_loss"][1] < metrics["val_loss"][0]
     assert metrics["train_loss"][1] < metrics["train_loss"][0]
     # the model ends with the best epoch's weights: validating it again gives that epoch's figures
-    _, val_idx = split_indices(250, settings.val_fraction, settings.seed)
+    _, val_idx, _ = split_indices(250, settings.val_fraction, settings.seed)
     best = metrics["best_epoch"]
     again = validate(model, [samples[i] for i in val_idx], settings)
     assert again == pytest.approx((metrics["val_loss"][best], metrics["val_success_rate"][best],
@@ -50,6 +63,19 @@ def test_two_epochs_lower_the_validation_loss() -> None:
     maps, recon = predict_grasp_maps(model, np.stack([s.depth for s in samples[:3]]))
     assert len(maps) == 3 and recon.shape == (3, 32, 32)
     assert all(isinstance(g, Grasp2D) for g in predict_grasps(model, samples[0].depth))
+
+
+def test_held_out_test_split_is_scored_once_with_the_best_weights() -> None:
+    samples = synthetic_blob_samples(60, 32, np.random.default_rng(2))
+    groups = [f"object{i // 3}" for i in range(60)]  # 20 objects, 3 views each
+    settings = TrainingSettings(epochs=1, seed=0, test_fraction=0.2, progress=False)
+    model = build_grasp_net(GraspNetConfig(max_width_px=24.0), seed=0)
+    metrics = train_grasp_net(model, samples, settings, groups)
+    assert (metrics["train_size"], metrics["val_size"], metrics["test_size"]) == (36, 12, 12)
+    _, _, test_idx = split_indices(groups, 0.2, 0, 0.2)
+    again = validate(model, [samples[i] for i in test_idx], settings)
+    assert again == pytest.approx((metrics["test_loss"], metrics["test_success_rate"],
+                                   metrics["test_strict_success_rate"]))
 
 
 def test_same_seed_same_metrics() -> None:

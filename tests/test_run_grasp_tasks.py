@@ -100,14 +100,16 @@ def test_train_grasp_writes_a_loadable_checkpoint_and_summary(grasp_data, tmp_pa
     output = tmp_path / "weights" / "grasp_net.pt"
     result = in_process(tmp_path / "run", "task=train_grasp", f"task.data={summary['data_dir']}",
                         "task.epochs=1", "task.min_positives=0", "task.progress=false",
-                        "task.min_score=0.0",
+                        "task.min_score=0.0", "task.test_fraction=0.25",  # 1 of the 4 objects
                         f"task.output={output}", f"cache_dir={root / 'cache'}")
     written = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert written["status"] == "ok"
     assert written["val_success_rate"] == written["val_success_rate_per_epoch"][0]
     hits = written["val_success_rate"] * written["val_size"]  # top-1 per validation view
     assert hits == pytest.approx(round(hits))
-    assert written["dataset"]["views"] == written["train_size"] + written["val_size"]
+    assert written["dataset"]["views"] == (written["train_size"] + written["val_size"]
+                                           + written["test_size"])
+    assert written["test_size"] >= 1 and "test_success_rate" in written
     assert len(written["train_loss"]) == len(written["val_loss"]) == 1
     model, config, metrics = load_checkpoint(output)
     assert metrics["val_success_rate"] == result["val_success_rate"]

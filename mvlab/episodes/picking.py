@@ -89,8 +89,8 @@ class GraspDecision:
 @dataclass(frozen=True)
 class PickResult:
     """decision None: the method found no feasible grasp; success: the object ended inside the
-    target basket; lifted: it was held at the top of the lift (15 cm, ``GraspResult.lifted``;
-    VGN's rule asks for 10 cm); reason: a GraspFailure value, ``no_grasp``, or None on
+    target basket; lifted: it was held at the top of the 10 cm lift (VGN's rule,
+    ``GraspResult.lifted``); reason: a GraspFailure value, ``no_grasp``, or None on
     success."""
 
     decision: GraspDecision | None

@@ -4,11 +4,13 @@ Loss: Huber (delta 1) on the quality map over every pixel, plus Huber on cos 2ph
 width averaged over the positive pixels only (quality target > 0: elsewhere there is no angle or
 width to learn, and a zero target there would pull the widths to 0), plus
 ``reconstruction_weight`` times Huber on the reconstructed depth; Adam, learning rate 1e-3,
-batch 16 by default. The 80/20 train/validation split, the shuffling, the augmentation and
-torch's initial state all follow from one seed. Validation reports the loss and two top-1
+batch 16 by default. The train / validation (/ test) split keeps each object's views on one side
+(``split_indices``); it, the shuffling, the augmentation and torch's initial state all follow
+from one seed. Validation reports the loss and two top-1
 rectangle-metric success rates: against any positive rectangle of the view with jaw = width / 2
 (GG-CNN, GR-ConvNet) and the strict one with the fixed jaw ``jaw_px``. The weights of the epoch
-with the best validation success rate (jaw = width / 2; ties: the earlier) are kept.
+with the best validation success rate (jaw = width / 2; ties: the earlier) are kept, and an
+optional held-out test split is scored once, with those weights.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ class TrainingSettings:
     learning_rate: float = 1e-3
     reconstruction_weight: float = 1.0
     val_fraction: float = 0.2
+    test_fraction: float = 0.0
     seed: int = 0
     jaw_px: float | None = None
     augment: AugmentSettings | None = field(default_factory=AugmentSettings)
@@ -54,22 +57,35 @@ class TrainingSettings:
             raise ValueError("TrainingSettings: epochs and batch_size must be >= 1")
         if self.learning_rate <= 0 or self.reconstruction_weight < 0:
             raise ValueError("TrainingSettings: learning_rate > 0, reconstruction_weight >= 0")
-        if not 0 < self.val_fraction < 1:
+        if not (0 < self.val_fraction < 1 and 0 <= self.test_fraction < 1
+                and self.val_fraction + self.test_fraction < 1):
             raise ValueError(
-                f"TrainingSettings.val_fraction must be in (0, 1), got {self.val_fraction}"
+                "TrainingSettings: val_fraction in (0, 1) and test_fraction in [0, 1) must sum "
+                f"below 1, got {self.val_fraction} and {self.test_fraction}"
             )
 
 
-def split_indices(count: int, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Deterministic train/validation index split of ``count`` samples."""
-    n_val = int(round(count * val_fraction))
-    if n_val < 1 or n_val >= count:
+def split_indices(groups: int | Sequence[str], val_fraction: float, seed: int,
+                  test_fraction: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Deterministic train / validation / test index split of the samples, whole groups at a
+    time: ``groups`` names each sample's group (the object its view shows, so no object has
+    views on both sides), or is a count (each sample its own group). About ``val_fraction`` and
+    ``test_fraction`` of the groups go to validation and test."""
+    names = np.arange(groups) if isinstance(groups, int) else np.asarray(groups, dtype=str)
+    unique = np.unique(names)
+    order = np.random.default_rng(seed).permutation(len(unique))
+    n_val = int(round(len(unique) * val_fraction))
+    n_test = int(round(len(unique) * test_fraction))
+    if n_val < 1 or n_val + n_test >= len(unique) or (test_fraction > 0 and n_test < 1):
         raise ValueError(
-            f"{count} samples with val_fraction {val_fraction} leave an empty train or "
-            "validation set"
+            f"{len(unique)} groups of samples with val_fraction {val_fraction} and test_fraction "
+            f"{test_fraction} leave an empty train, validation or test set"
         )
-    order = np.random.default_rng(seed).permutation(count)
-    return np.sort(order[n_val:]), np.sort(order[:n_val])
+    part = np.zeros(len(unique), dtype=np.int64)
+    part[order[:n_val]] = 1
+    part[order[n_val:n_val + n_test]] = 2
+    of_sample = part[np.searchsorted(unique, names)]
+    return tuple(np.flatnonzero(of_sample == k) for k in range(3))
 
 
 def grasp_loss(
@@ -133,18 +149,23 @@ def validate(
 
 
 def train_grasp_net(
-    model: GraspNet, samples: Sequence[GraspSample], settings: TrainingSettings
+    model: GraspNet, samples: Sequence[GraspSample], settings: TrainingSettings,
+    groups: Sequence[str] | None = None,
 ) -> dict[str, list[float] | int]:
     """Train ``model`` in place, ending with the best epoch's weights; returns per-epoch
     ``train_loss``, ``val_loss``, ``val_success_rate`` (jaw = width / 2),
-    ``val_strict_success_rate`` (fixed jaw), ``best_epoch`` and the split sizes, as plain lists
-    and numbers."""
+    ``val_strict_success_rate`` (fixed jaw), ``best_epoch``, the split sizes and, with a test
+    split, the best epoch's ``test_loss``, ``test_success_rate`` and
+    ``test_strict_success_rate``, as plain lists and numbers. ``groups``: each sample's group
+    for the split (``split_indices``; None: every sample its own)."""
     if not samples:
         raise ValueError("train_grasp_net needs at least one sample")
     shapes = {s.depth.shape for s in samples}
     if len(shapes) != 1:
         raise ValueError(f"all training views must share one shape, got {sorted(shapes)}")
-    train_idx, val_idx = split_indices(len(samples), settings.val_fraction, settings.seed)
+    train_idx, val_idx, test_idx = split_indices(
+        len(samples) if groups is None else groups, settings.val_fraction, settings.seed,
+        settings.test_fraction)
     torch.manual_seed(settings.seed)
     shuffle = torch.Generator().manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
@@ -190,7 +211,11 @@ def train_grasp_net(
             best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
         epochs.set_postfix(train=f"{train_losses[-1]:.4f}", val=f"{val_loss:.4f}", success=val_rate)
     model.load_state_dict(best_state)
-    return {
+    test: dict[str, float | int] = {"test_size": len(test_idx)}
+    if len(test_idx):
+        loss, rate, strict = validate(model, [samples[i] for i in test_idx], settings)
+        test |= {"test_loss": loss, "test_success_rate": rate, "test_strict_success_rate": strict}
+    return test | {
         "train_loss": train_losses,
         "val_loss": val_losses,
         "val_success_rate": val_rates,

@@ -249,7 +249,9 @@ class TrainGraspTask:
     shard file; empty: the default grasp_data settings of this run's views, dataset and seed.
     min_positives: views with fewer successful grasps are left out. jaw_px / max_width_px: the
     rectangle jaw size and the width W = 1 stands for (pixels); None: as recorded / the gripper
-    stroke. output: also write the checkpoint there.
+    stroke. output: also write the checkpoint there. val_fraction / test_fraction: shares of the
+    objects (all views of an object on one side) for model selection and for the held-out test
+    scored once with the selected weights.
     """
 
     name: str = "train_grasp"
@@ -259,6 +261,7 @@ class TrainGraspTask:
     learning_rate: float = 1e-3
     reconstruction_weight: float = 1.0
     val_fraction: float = 0.2
+    test_fraction: float = 0.1
     augment: bool = True
     min_positives: int = 1
     # unexecuted labels scoring >= min_score are positives while the score's precision on the

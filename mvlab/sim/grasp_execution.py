@@ -102,7 +102,7 @@ class GraspSettings:
     grip_force_n: float = 40.0
     close_time_s: float = 0.4
     close_stall_speed_m_s: float = 0.001
-    lift_height_m: float = 0.15
+    lift_height_m: float = 0.10
     transport_speed_m_s: float = 0.6
     drop_clearance_m: float = 0.04
     settle_time_s: float = 1.0
@@ -132,7 +132,7 @@ class GraspResult:
     object_position: the centre of the object's final world AABB (metres). sim_time_s: simulated
     seconds the attempt used. open_width_m: the opening the gripper approached with (after the
     margin and clamping to the stroke). lifted: execute_grasp held the object at the top of its
-    lift (lift_height_m, 15 cm: VGN's rule asks for 10 cm).
+    lift (lift_height_m, 10 cm: VGN's rule).
     """
 
     success: bool

@@ -4,7 +4,8 @@ The data are the shards of a grasp_data settings hash (or a shard directory or f
 ``mvlab.grasp.dataset`` (which decides the positives: verified successes, plus unexecuted labels
 scoring >= task.min_score while the score's measured precision is >= task.min_precision); each
 view with enough positives is a sample. The checkpoint keeps the best validation epoch. The
-80/20 split, the initial weights, the shuffling and the augmentation follow from the run's seed.
+split by object (train / validation / held-out test), the initial weights, the shuffling and
+the augmentation follow from the run's seed.
 The checkpoint (weights, config, metrics; ``torch.load(weights_only=True)`` loadable) goes to
 ``<run_dir>/grasp_net.pt`` and, with task.output set, there too.
 """
@@ -61,9 +62,11 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     settings = TrainingSettings(
         epochs=task.epochs, batch_size=task.batch_size, learning_rate=task.learning_rate,
         reconstruction_weight=task.reconstruction_weight, val_fraction=task.val_fraction,
-        seed=ctx.seed, jaw_px=jaw_px, augment=AugmentSettings() if task.augment else None,
+        test_fraction=task.test_fraction, seed=ctx.seed, jaw_px=jaw_px,
+        augment=AugmentSettings() if task.augment else None,
         progress=task.progress)
-    history = train_grasp_net(model, data.samples, settings)
+    objects = [key.rsplit(":", 1)[0] for key in data.keys]  # "episode:instance:view"
+    history = train_grasp_net(model, data.samples, settings, objects)
     for epoch, (train, val, rate) in enumerate(zip(history["train_loss"], history["val_loss"],
                                                    history["val_success_rate"], strict=True)):
         ctx.recorder.log_event("Episode", {
@@ -83,7 +86,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         "val_strict_success_rate_per_epoch": history["val_strict_success_rate"],
         "train_loss": history["train_loss"], "val_loss": history["val_loss"],
         "val_success_rate_per_epoch": history["val_success_rate"],
-        "train_size": history["train_size"], "val_size": history["val_size"], "dataset": dataset,
+        "train_size": history["train_size"], "val_size": history["val_size"],
+        **{k: v for k, v in history.items() if k.startswith("test_")}, "dataset": dataset,
     }
     config = {
         **model.config.to_dict(), "grasp_resolution": data.samples[0].depth.shape[0],
@@ -91,7 +95,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         "training": {"epochs": task.epochs, "batch_size": task.batch_size,
                      "learning_rate": task.learning_rate,
                      "reconstruction_weight": task.reconstruction_weight,
-                     "val_fraction": task.val_fraction, "augment": bool(task.augment),
+                     "val_fraction": task.val_fraction, "test_fraction": task.test_fraction,
+                     "augment": bool(task.augment),
                      "min_positives": task.min_positives, "min_score": task.min_score,
                      "min_precision": task.min_precision},
         "data": {"source": str(source), "stroke_m": data.stroke_m},
