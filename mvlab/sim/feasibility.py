@@ -1,9 +1,9 @@
 """Whether a gripper can be placed for a grasp (paper V-D: "kinematically feasible and collision
 free"): the approach does not come from below the table; the object's observed cloud has points
 between the opened fingers (a grasp closing on empty space is no grasp: the check GPD-style
-detectors make on the cloud); the opened gripper touches nothing at the
-grasp pose (the target included: an open finger inside the object would push it on the way in)
-and nothing but the target at the pre-grasp pose (table, baskets, other objects).
+detectors make on the cloud); the opened gripper touches nothing, the target included, at the
+grasp pose and at poses every centimetre back along the approach to the pre-grasp pose (an
+open finger or the palm brushing the object on the way in pushes it out of the grasp).
 
 The approach is the gripper's +Z axis; it comes from below the table when its world z component
 is above ``max_approach_up`` (0: any rising approach). The collision check teleports the gripper
@@ -32,7 +32,7 @@ class Infeasible(StrEnum):
     FROM_BELOW = "approach_from_below"
     NOTHING_BETWEEN_FINGERS = "nothing_between_fingers"
     BLOCKED_AT_GRASP = "blocked_at_grasp"
-    BLOCKED_AT_PREGRASP = "blocked_at_pregrasp"
+    BLOCKED_ON_APPROACH = "blocked_on_approach"
 
 
 def approach_direction(orientation: np.ndarray) -> np.ndarray:
@@ -45,6 +45,9 @@ def approach_allowed(cam_to_world: np.ndarray, max_approach_up: float) -> np.nda
     ``max_approach_up`` (world z component of the unit vector); poses (V, 4, 4)."""
     return np.asarray(cam_to_world)[:, 2, 2] <= max_approach_up
 
+
+APPROACH_STEP_M = 0.01
+"""Spacing of the gripper poses checked along the approach (metres)."""
 
 MIN_POINTS_BETWEEN_FINGERS = 5
 """Observed cloud points a feasible grasp needs between the opened fingers."""
@@ -108,9 +111,11 @@ def placement_check(client: int, gripper: Gripper, position: np.ndarray, orienta
     if cloud is not None and points_between_fingers(cloud, position, orientation, opening,
                                                  gripper.geometry) < min_points:
         return Infeasible.NOTHING_BETWEEN_FINGERS
-    pregrasp = position - settings.pregrasp_distance_m * approach
-    hit = gripper_blocked(client, gripper, [(position, orientation), (pregrasp, orientation)],
-                          opening, [set(), {body}])
+    # the grasp pose, then back along the approach to the pre-grasp pose every APPROACH_STEP_M
+    steps = np.linspace(0.0, settings.pregrasp_distance_m,
+                        int(np.ceil(settings.pregrasp_distance_m / APPROACH_STEP_M)) + 1)
+    poses = [(position - d * approach, orientation) for d in steps]
+    hit = gripper_blocked(client, gripper, poses, opening, [set()] * len(poses))
     if hit is None:
         return None
-    return (Infeasible.BLOCKED_AT_GRASP, Infeasible.BLOCKED_AT_PREGRASP)[hit]
+    return Infeasible.BLOCKED_AT_GRASP if hit == 0 else Infeasible.BLOCKED_ON_APPROACH
