@@ -22,6 +22,18 @@ def test_maps_mark_the_centre_third_of_each_rectangle() -> None:
     assert maps.quality.sum() == np.count_nonzero(maps.width)
 
 
+def test_a_quality_floor_ranks_positives_by_their_score() -> None:
+    low, high = Grasp2D(20.0, 32.0, 0.0, 12.0, quality=0.2), Grasp2D(44.0, 32.0, 0.0, 12.0,
+                                                                     quality=0.8)
+    maps = draw_grasp_maps([high, low], (64, 64), MAX_WIDTH, quality_floor=0.5)
+    assert maps.quality[32, 20] == pytest.approx(0.6) and maps.quality[32, 44] == pytest.approx(0.9)
+    assert draw_grasp_maps([low], (64, 64), MAX_WIDTH).quality[32, 20] == 1.0  # no floor: binary
+    decoded = decode_grasps(maps, MAX_WIDTH, DecodeSettings(top_k=2))
+    assert [round(g.u) for g in decoded] == [44, 20]
+    with pytest.raises(ValueError, match="quality_floor"):
+        draw_grasp_maps([low], (64, 64), MAX_WIDTH, quality_floor=1.0)
+
+
 @pytest.mark.parametrize(
     "grasps",
     [

@@ -1,11 +1,12 @@
 """Pixel-wise grasp maps ``(Q, cos 2phi, sin 2phi, W)`` drawn from grasp rectangles (as GG-CNN).
 
 Every positive rectangle of a view marks its centre third (along the closing direction, full jaw
-size across) with quality 1, the doubled-angle encoding of its angle (continuous under
-phi -> phi + pi) and its width divided by ``max_width_px``. Where rectangles overlap, the one of
-highest ``quality`` wins (they are drawn in ascending quality, ties in the given order), so a
-pixel's angle and width are those of its best label. Pixels with quality 0 carry no angle or
-width target: training masks those losses to the positive pixels.
+size across) with quality 1 (or, with a ``quality_floor`` f, f + (1 - f) x the label's score in
+[0, 1], so the maps rank positives as the analytic score does), the doubled-angle encoding of
+its angle (continuous under phi -> phi + pi) and its width divided by ``max_width_px``. Where
+rectangles overlap, the one of highest ``quality`` wins (they are drawn in ascending quality,
+ties in the given order), so a pixel's angle and width are those of its best label. Pixels with
+quality 0 carry no angle or width target: training masks those losses to the positive pixels.
 """
 
 from __future__ import annotations
@@ -50,13 +51,17 @@ def draw_grasp_maps(
     max_width_px: float,
     jaw_px: float | None = None,
     centre_fraction: float = CENTRE_FRACTION,
+    quality_floor: float | None = None,
 ) -> GraspMaps:
     """Training targets for an (H, W) view from its positive grasps (pixels, radians).
 
     The pixel nearest each grasp centre is always marked, so small grasps leave a trace.
+    quality_floor None: positives are 1; a number f in [0, 1): f + (1 - f) x grasp.quality.
     """
     if max_width_px <= 0:
         raise ValueError(f"max_width_px must be positive, got {max_width_px}")
+    if quality_floor is not None and not 0 <= quality_floor < 1:
+        raise ValueError(f"quality_floor must be None or in [0, 1), got {quality_floor}")
     if not 0 < centre_fraction <= 1:
         raise ValueError(f"centre_fraction must be in (0, 1], got {centre_fraction}")
     height, width = shape
@@ -78,7 +83,8 @@ def draw_grasp_maps(
         centre_v, centre_u = int(round(grasp.v)), int(round(grasp.u))
         if 0 <= centre_v < height and 0 <= centre_u < width:
             mask[centre_v, centre_u] = True
-        quality[mask] = 1.0
+        quality[mask] = 1.0 if quality_floor is None else (
+            quality_floor + (1 - quality_floor) * min(max(grasp.quality, 0.0), 1.0))
         cos2[mask] = np.cos(2.0 * grasp.angle)
         sin2[mask] = np.sin(2.0 * grasp.angle)
         width_map[mask] = min(grasp.width / max_width_px, 1.0)

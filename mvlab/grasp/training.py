@@ -38,7 +38,8 @@ HUBER_DELTA = 1.0
 class TrainingSettings:
     """Optimisation and evaluation settings; ``augment=None`` trains on the views as they are,
     ``jaw_px`` is the rectangle jaw size of the targets and of the strict metric (None =
-    width / 2)."""
+    width / 2), ``quality_floor`` the quality target of a positive of score 0
+    (``mvlab.grasp.maps``; None: every positive is 1)."""
 
     epochs: int = 50
     batch_size: int = 16
@@ -48,6 +49,7 @@ class TrainingSettings:
     test_fraction: float = 0.0
     seed: int = 0
     jaw_px: float | None = None
+    quality_floor: float | None = 0.5
     augment: AugmentSettings | None = field(default_factory=AugmentSettings)
     decode: DecodeSettings = field(default_factory=DecodeSettings)
     progress: bool = True
@@ -113,13 +115,14 @@ def _batch_tensors(
     views: Sequence[np.ndarray],
     grasp_sets: Sequence[Sequence[Grasp2D]],
     max_width_px: float,
-    jaw_px: float | None,
+    settings: TrainingSettings,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Depth (N, 1, H, W) and target maps (N, 4, H, W) tensors of a batch."""
     depth = torch.from_numpy(np.stack(views).astype(np.float32)[:, None])
     maps = np.stack(
         [
-            draw_grasp_maps(grasps, view.shape, max_width_px, jaw_px).stack()
+            draw_grasp_maps(grasps, view.shape, max_width_px, settings.jaw_px,
+                            quality_floor=settings.quality_floor).stack()
             for view, grasps in zip(views, grasp_sets, strict=True)
         ]
     )
@@ -132,7 +135,7 @@ def validate(
     """Loss and top-1 success rates (jaw = width / 2, and the strict fixed jaw) of ``samples``."""
     max_width = model.config.max_width_px
     truths = [s.grasps for s in samples]
-    depth, targets = _batch_tensors([s.depth for s in samples], truths, max_width, settings.jaw_px)
+    depth, targets = _batch_tensors([s.depth for s in samples], truths, max_width, settings)
     model.eval()
     loss_sum = 0.0
     maps: list[GraspMaps] = []
@@ -194,7 +197,7 @@ def train_grasp_net(
                 [p[0] for p in pairs],
                 [p[1] for p in pairs],
                 model.config.max_width_px,
-                settings.jaw_px,
+                settings,
             )
             loss = grasp_loss(model(depth), targets, depth, settings.reconstruction_weight)
             optimiser.zero_grad()

@@ -268,6 +268,8 @@ class TrainGraspTask:
     # executed ones at that threshold is >= min_precision (mvlab.grasp.dataset)
     min_score: float = 0.3
     min_precision: float = 0.9
+    # quality target of a positive: floor + (1 - floor) x its analytic score (None: 1 for all)
+    quality_floor: float | None = 0.5
     jaw_px: float | None = None
     max_width_px: float | None = None
     output: str | None = None

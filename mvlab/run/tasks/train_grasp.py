@@ -63,6 +63,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         epochs=task.epochs, batch_size=task.batch_size, learning_rate=task.learning_rate,
         reconstruction_weight=task.reconstruction_weight, val_fraction=task.val_fraction,
         test_fraction=task.test_fraction, seed=ctx.seed, jaw_px=jaw_px,
+        quality_floor=None if task.quality_floor is None else float(task.quality_floor),
         augment=AugmentSettings() if task.augment else None,
         progress=task.progress)
     objects = [key.rsplit(":", 1)[0] for key in data.keys]  # "episode:instance:view"
@@ -98,7 +99,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                      "val_fraction": task.val_fraction, "test_fraction": task.test_fraction,
                      "augment": bool(task.augment),
                      "min_positives": task.min_positives, "min_score": task.min_score,
-                     "min_precision": task.min_precision},
+                     "min_precision": task.min_precision,
+                     "quality_floor": task.quality_floor},
         "data": {"source": str(source), "stroke_m": data.stroke_m},
     }
     checkpoint = save_checkpoint(ctx.run_dir / CHECKPOINT_NAME, model, config, metrics)
