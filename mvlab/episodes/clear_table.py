@@ -228,7 +228,9 @@ def basket_region(world: World, side: str) -> BasketRegion:
 class LiveTable:
     """The simulated table: renders, segments by the simulator's mask, picks with ``picker``.
 
-    ``world`` holds the round's scene; the gripper is made here (after the scene's reset).
+    ``world`` holds the round's scene. Each decision starts from the world rebuilt at rest from
+    the object poses it records (``scene_state``, then ``build_scene``, a new gripper), as a
+    replay rebuilds it, so the grasp method's collision checks see the same world in both.
     ``render_rng(decision)`` drives the camera noise of each decision.
     """
 
@@ -236,11 +238,15 @@ class LiveTable:
                  geometry: GripperGeometry, render_rng: Callable[[int], np.random.Generator]
                  ) -> None:
         self.world, self.scene, self.picker, self.render_rng = world, scene, picker, render_rng
+        self.geometry = geometry
         self.gripper = Gripper(world.client, geometry)
         self._bodies: dict[str, int] = {}
 
     def observe(self, decision: int) -> Observation:
         w = self.world
+        state = scene_state(w, self.scene.seed, self.scene.kind)
+        build_scene(w, state)
+        self.gripper = Gripper(w.client, self.geometry)
         frame = w.render(self.render_rng(decision))
         bodies = [b for b in w.objects if on_table(w, b)]
         clouds = segment_by_mask(frame, bodies)
@@ -248,8 +254,7 @@ class LiveTable:
         return Observation(
             {w.objects[b].instance_id: c for b, c in clouds.items()},
             {w.objects[b].instance_id: w.objects[b].category for b in clouds},
-            scene_state(w, self.scene.seed, self.scene.kind), frame.rgb, frame.depth,
-            frame.cam_to_world)
+            state, frame.rgb, frame.depth, frame.cam_to_world)
 
     def pick(self, instance_id: str, cloud: ObjectCloud, side: str,
              rng: np.random.Generator) -> PickResult:

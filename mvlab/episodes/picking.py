@@ -120,8 +120,14 @@ def log_grasp_view(recorder, decision: GraspDecision | None, t: int) -> None:
     recorder.log_depth(decision.quality_map, t, topic=GRASP_QUALITY_TOPIC, frame_id=key)
 
 
+SETTLE_AFTER_S = 2.0
+"""Most simulated seconds the scene gets to come to rest after an attempt (``World.settle``)."""
+
+
 def make_picker(method: GraspMethod, settings: GraspSettings | None = None) -> Picker:
-    """decide, then execute in simulation (approach, close, lift, carry, release)."""
+    """decide, then execute in simulation (approach, close, lift, carry, release), then let the
+    scene come to rest: an object a failed attempt knocked over would otherwise still be rolling
+    when the camera takes the next decision's frame, and that grasp would aim where it was."""
     settings = settings or GraspSettings()
 
     def pick(world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
@@ -131,6 +137,7 @@ def make_picker(method: GraspMethod, settings: GraspSettings | None = None) -> P
             return PickResult(None, False, False, NO_GRASP)
         result = execute_grasp(world.client, gripper, decision.position, decision.orientation,
                                decision.width_m, body, basket, settings)
+        world.settle(SETTLE_AFTER_S)
         return PickResult(decision, result.success, result.lifted, result.reason)
 
     return pick
