@@ -144,27 +144,37 @@ def make_picker(method: GraspMethod, settings: GraspSettings | None = None) -> P
 
 
 @dataclass
-class ViewGraspMethod:
-    """The grasp network on an object's grasp views (``ours`` and its view ablations).
-
-    views: "entropy" (falling viewpoint entropy), "random" (a random order) or "topdown" (one
-    world top-down view); max_approach_up: the feasibility limit on the approach's world z.
-    """
+class NetworkGraspMethod:
+    """What every grasp-network method holds: the network, how views are projected and decoded,
+    the grasp motion its feasibility check assumes and the limit on the approach's world z."""
 
     name: str
     net: GraspNet
-    setup: ViewpointSetup = field(default_factory=OrthographicSetup)
-    views: str = "entropy"
     projection: ProjectionSettings = field(default_factory=ProjectionSettings)
     decode: DecodeSettings = field(default_factory=lambda: DecodeSettings(top_k=TOP_K))
     execution: GraspSettings = field(default_factory=GraspSettings)
     max_approach_up: float = MAX_APPROACH_UP
 
     def __post_init__(self) -> None:
+        self.net.eval()
+
+
+@dataclass
+class ViewGraspMethod(NetworkGraspMethod):
+    """The grasp network on an object's grasp views (``ours`` and its view ablations).
+
+    views: "entropy" (falling viewpoint entropy), "random" (a random order) or "topdown" (one
+    world top-down view).
+    """
+
+    setup: ViewpointSetup = field(default_factory=OrthographicSetup)
+    views: str = "entropy"
+
+    def __post_init__(self) -> None:
         if self.views not in ("entropy", "random", "topdown"):
             raise ValueError(f"{self.name}: views must be entropy, random or topdown, "
                              f"got {self.views!r}")
-        self.net.eval()
+        super().__post_init__()
 
     def rotations(self, frame_axes: np.ndarray) -> tuple[np.ndarray, list[bool], str]:
         """Camera rotations (V, 3, 3) in the object frame, whether each was flipped to face free
@@ -250,7 +260,7 @@ def _decision(g: Grasp2D, position: np.ndarray, world_grasp: Grasp6D, quality_ma
 
 
 @dataclass
-class SceneGraspMethod:
+class SceneGraspMethod(NetworkGraspMethod):
     """``scene_topdown``: the grasp network (its own checkpoint, trained on scene views) on one
     top-down view of the whole scene around the target (``mvlab.views.scene``: every object
     the camera sees, the neighbours included, centred on the target's centroid); decoded grasps
@@ -261,16 +271,6 @@ class SceneGraspMethod:
     The neighbours come from a fresh render of the fixed camera (depth noise from the method's
     generator), segmented by mask; the target's cloud is the one the method is given.
     """
-
-    net: GraspNet
-    name: str = "scene_topdown"
-    projection: ProjectionSettings = field(default_factory=ProjectionSettings)
-    decode: DecodeSettings = field(default_factory=lambda: DecodeSettings(top_k=TOP_K))
-    execution: GraspSettings = field(default_factory=GraspSettings)
-    max_approach_up: float = MAX_APPROACH_UP
-
-    def __post_init__(self) -> None:
-        self.net.eval()
 
     def decide(self, world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
                rng: np.random.Generator) -> GraspDecision | None:
@@ -342,7 +342,8 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
     if net is None:
         raise ValueError(f"grasp method {name!r} needs the grasp network (net=...)")
     if name == "scene_topdown":
-        return SceneGraspMethod(net=net, projection=projection or ProjectionSettings(),
+        return SceneGraspMethod(name=name, net=net,
+                                projection=projection or ProjectionSettings(),
                                 decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
                                 max_approach_up=max_approach_up)
     return ViewGraspMethod(
