@@ -293,13 +293,14 @@ class SceneGraspMethod(NetworkGraspMethod):
 
 @dataclass
 class AntipodalMethod:
-    """Analytic antipodal grasps on the object cloud (no learning), same feasibility check."""
+    """Analytic antipodal grasps on the object cloud (no learning), tried best first (up to
+    max_tries) with the same opening rule and feasibility check as the network methods."""
 
     name: str = "antipodal"
     settings: AntipodalSettings = field(default_factory=AntipodalSettings)
     execution: GraspSettings = field(default_factory=GraspSettings)
     max_approach_up: float = MAX_APPROACH_UP
-    max_tries: int = 10
+    max_tries: int = TOP_K
 
     def decide(self, world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
                rng: np.random.Generator) -> GraspDecision | None:
@@ -309,12 +310,14 @@ class AntipodalMethod:
                                   geometry.fingertip_z_m, rng, self.settings)
         for grasp in grasps[: self.max_tries]:
             orientation = Rotation.from_matrix(grasp.rotation).as_quat(canonical=True)
-            if placement_check(world.client, gripper, grasp.centre, orientation, grasp.width,
+            width = max(grasp.width, clearing_width(cloud.points, grasp.centre, orientation,
+                                                    geometry))
+            if placement_check(world.client, gripper, grasp.centre, orientation, width,
                                body, self.execution, self.max_approach_up,
                                cloud.points) is not None:
                 continue
             return GraspDecision(
-                position=grasp.centre, orientation=orientation, width_m=grasp.width,
+                position=grasp.centre, orientation=orientation, width_m=width,
                 quality=grasp.quality, view={"setup": "none", "index": None, "key": None},
                 image_grasp=None, seconds=time.perf_counter() - start)
         return None
