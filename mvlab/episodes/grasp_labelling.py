@@ -284,7 +284,9 @@ def _label_view(world: World, gripper: Gripper, state: int, body: int, view: Gra
         return []
     analysis = analyse_grasps(world.client, body, positions, rotations, settings.gripper,
                               settings.analytic)
-    widths = np.where(np.isfinite(analysis.width_m), analysis.width_m, settings.gripper.stroke_m)
+    # both jaws' first hits past the closing line give a negative clearing width: open to 0
+    widths = np.maximum(np.where(np.isfinite(analysis.width_m), analysis.width_m,
+                                 settings.gripper.stroke_m), 0.0)
     quats = Rotation.from_matrix(rotations).as_quat(canonical=True)
     # Rays starting inside a body (a palm corner below the table top) report no hit: the
     # opened gripper placed at the pose must touch nothing, the target included.
