@@ -37,12 +37,12 @@ bench: $(STAMP)
 # Dense grasp labels on the full simulated geometry, a sample verified by lift tests (two
 # processes on disjoint shards of the cache; re-running resumes), then the grasp network trained
 # on them and shipped. Sphere grasp views (the default views when the shipped network was made).
-# The shipped network used the 48 shards below (192 episodes, about an hour on 2 shared cores).
+# The shipped network used the 156 shards below (624 episodes, about 2.5 hours on 2 shared cores).
 grasp-model: $(STAMP)
-	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_stop=22 & \
-	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_start=100 task.shard_stop=126 & \
+	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_stop=96 & \
+	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_start=100 task.shard_stop=160 & \
 	wait
-	$(BIN)/mvlab task=train_grasp views=sphere task.epochs=30 task.learning_rate=0.001 torch_threads=1 task.output=mvlab/models/weights/grasp_net.pt
+	$(BIN)/mvlab task=train_grasp views=sphere task.epochs=30 task.learning_rate=0.001 torch_threads=2 task.output=mvlab/models/weights/grasp_net.pt
 
 # The grasp evaluation table of the README (paper Table III plus pile and clutter rows): every
 # method x scenario on the YCB set, orthographic views as in the paper, a Hydra sweep running two
