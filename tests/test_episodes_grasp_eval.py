@@ -8,7 +8,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from mvlab.episodes.grasp_eval import EvalSettings, run_round, summarize, wilson_interval
-from mvlab.episodes.picking import PickResult, make_method, make_picker
+from mvlab.episodes.picking import GraspDecision, PickResult, make_method, make_picker
 from mvlab.grasp.checkpoint import load_checkpoint
 from mvlab.grasp.inference import predict_grasp_maps
 from mvlab.record import Recording
@@ -144,6 +144,32 @@ def test_feasibility_needs_observed_points_between_the_fingers_and_free_fingers(
         # opened to 2 cm + the 2 cm margin, the fingers land inside the 5 cm box
         assert placement_check(world.client, gripper, grasp, down, 0.02, target,
                                cloud=top) == Infeasible.BLOCKED_AT_GRASP
+
+
+def test_the_scene_comes_to_rest_after_an_attempt(boxes):
+    """A box still falling when an attempt fails at once (pre-grasp inside the table) is at
+    rest when the picker returns, so the next frame shows where it lies."""
+
+    class IntoTheTable:
+        name = "into_the_table"
+
+        def decide(self, world, gripper, body, cloud, rng):
+            # approach pointing up: the pre-grasp pose lies 8 cm under the table top
+            grasp = np.array([0.45, 0.0, world.table_top_z + 0.02])
+            return GraspDecision(grasp, np.array([0.0, 0.0, 0.0, 1.0]), 0.05, 1.0,
+                                 {"setup": "none", "index": None, "key": None}, None, 0.0)
+
+    with World() as world:
+        z = world.table_top_z
+        box = world.load_object(boxes[0], (0.55, 0.0, z + 0.2))  # 16 cm above its resting height
+        world.step(24)  # falling
+        assert not world.at_rest()
+        gripper = Gripper(world.client)
+        basket = BasketRegion.from_aabb(world.baskets[0].inner_aabb)
+        result = make_picker(IntoTheTable())(world, gripper, box, None, basket,
+                                             np.random.default_rng(0))
+        assert result.reason == "collision_on_approach"
+        assert world.at_rest() and world.aabb(box)[0][2] < z + 0.01  # landed and still
 
 
 def test_wilson_interval():
