@@ -16,6 +16,7 @@ least ``min_score``. Executed failures are counted as negatives (quality 0 in th
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -31,6 +32,7 @@ from mvlab.record.schemas import GRASP_ATTEMPT_TOPIC, GRASP_VIEW_TOPIC, SCENE_TO
 
 GRASP_DATA_DIR = "grasp_data"
 SHARD_GLOB = "shard-*.mcap"
+SETTINGS_NAME = "settings.json"
 DATASET_VERSION = 2
 """Version of the shard layout and attempt fields; part of every settings hash."""
 NOT_EXECUTED = "not_executed"
@@ -46,6 +48,19 @@ def dataset_digest(settings: dict) -> str:
 def data_dir(cache_dir: str | Path, digest: str) -> Path:
     """Directory of the shards of one grasp_data settings hash."""
     return Path(cache_dir) / GRASP_DATA_DIR / digest
+
+
+def write_settings(directory: str | Path, settings: dict) -> Path:
+    """Create a dataset directory and its ``settings.json`` (atomically, once: a file already
+    there is kept, as concurrent writers of one hash write the same settings); returns it."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / SETTINGS_NAME
+    if not path.exists():
+        tmp = path.with_name(f".{SETTINGS_NAME}.tmp{os.getpid()}")
+        tmp.write_text(json.dumps(settings, indent=2, default=list))
+        os.replace(tmp, path)
+    return path
 
 
 def shard_path(directory: str | Path, index: int) -> Path:

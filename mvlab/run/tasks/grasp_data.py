@@ -14,7 +14,6 @@ settings hash belong to ``mvlab.grasp.dataset``.
 from __future__ import annotations
 
 import json
-import os
 import time
 from collections import Counter
 from pathlib import Path
@@ -93,7 +92,7 @@ def _totals(per_kind: dict) -> dict:
 
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict:
-    from mvlab.grasp.dataset import data_dir, dataset_digest, shard_path
+    from mvlab.grasp.dataset import data_dir, dataset_digest, shard_path, write_settings
 
     task = cfg.task
     stop = task.shards if task.shard_stop is None else task.shard_stop
@@ -105,12 +104,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     settings_dict = dataset_settings(cfg)
     digest = dataset_digest(settings_dict)
     directory = data_dir(ctx.cache_dir, digest)
-    directory.mkdir(parents=True, exist_ok=True)
-    settings_file = directory / "settings.json"
-    if not settings_file.exists():
-        tmp = settings_file.with_name(f".settings.json.tmp{os.getpid()}")
-        tmp.write_text(json.dumps(settings_dict, indent=2, default=list))
-        os.replace(tmp, settings_file)
+    write_settings(directory, settings_dict)
     shards = range(task.shard_start, stop)
     todo = {i for i in shards if not shard_path(directory, i).exists()}
     settings = labelling_settings(cfg)

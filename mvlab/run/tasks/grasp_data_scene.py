@@ -12,7 +12,6 @@ hash to train on: ``mvlab task=train_grasp task.data=<settings_hash>``.
 from __future__ import annotations
 
 import json
-import os
 import time
 from collections import Counter
 from dataclasses import asdict
@@ -37,8 +36,9 @@ def scene_label_settings(cfg: DictConfig):
 def dataset_settings(cfg: DictConfig, source: Path) -> dict:
     """Everything that decides a scene-view shard's content: hashed into the dataset's name."""
     from mvlab.episodes.scene_grasp_labels import SCENE_LABELS_VERSION
+    from mvlab.grasp.dataset import SETTINGS_NAME
 
-    settings_file = source / "settings.json" if source.is_dir() else None
+    settings_file = source / SETTINGS_NAME if source.is_dir() else None
     labels = asdict(scene_label_settings(cfg))
     return {
         "scene_labels_version": SCENE_LABELS_VERSION, "seed": int(cfg.seed),
@@ -71,7 +71,7 @@ def source_of(cfg: DictConfig, ctx: RunContext) -> Path:
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict:
     from mvlab.episodes.scene_grasp_labels import write_scene_shard
-    from mvlab.grasp.dataset import data_dir, dataset_digest, shard_paths
+    from mvlab.grasp.dataset import data_dir, dataset_digest, shard_paths, write_settings
 
     start = time.perf_counter()
     source = source_of(cfg, ctx)
@@ -81,12 +81,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     directory = data_dir(ctx.cache_dir, digest)
     if directory.resolve() == source.resolve():
         raise ValueError(f"task.data={cfg.task.data!r} is a scene-view dataset already")
-    directory.mkdir(parents=True, exist_ok=True)
-    settings_file = directory / "settings.json"
-    if not settings_file.exists():
-        tmp = settings_file.with_name(f".settings.json.tmp{os.getpid()}")
-        tmp.write_text(json.dumps(settings_dict, indent=2, default=list))
-        os.replace(tmp, settings_file)
+    write_settings(directory, settings_dict)
     settings = scene_label_settings(cfg)
     todo = [path for path in sources if not (directory / path.name).exists()]
     counts: Counter = Counter()
