@@ -53,18 +53,28 @@ MIN_POINTS_BETWEEN_FINGERS = 5
 """Observed cloud points a feasible grasp needs between the opened fingers."""
 
 
+def _in_grasp_frame(points: np.ndarray, position: np.ndarray,
+                    orientation: np.ndarray) -> np.ndarray:
+    """(N, 3) world points (metres) in the grasp frame of a pose (quaternion [x, y, z, w])."""
+    rotation = np.array(p.getMatrixFromQuaternion(list(map(float, orientation)))).reshape(3, 3)
+    return (np.asarray(points, dtype=np.float64) - np.asarray(position, dtype=float)) @ rotation
+
+
+def _in_finger_slab(local: np.ndarray, geometry: GripperGeometry) -> np.ndarray:
+    """Which grasp-frame points lie in the fingers' slab: |y| <= pad width / 2 and palm face <=
+    z <= fingertips."""
+    return ((np.abs(local[:, 1]) <= geometry.pad_width_m / 2)
+            & (local[:, 2] >= geometry.palm_face_z_m) & (local[:, 2] <= geometry.fingertip_z_m))
+
+
 def points_between_fingers(points: np.ndarray, position: np.ndarray, orientation: np.ndarray,
-                        opening_m: float, geometry: GripperGeometry) -> int:
+                           opening_m: float, geometry: GripperGeometry) -> int:
     """Points of an (N, 3) world cloud (metres) between the fingers opened to ``opening_m`` (GPD's
     closing region: |x| <= opening / 2, |y| <= pad width / 2, palm face <= z <= fingertips in
     the grasp frame). A partial view often shows only the top of what the pads will hold, so
     the region spans the fingers' whole depth, not only the pads'."""
-    rotation = np.array(p.getMatrixFromQuaternion(list(map(float, orientation)))).reshape(3, 3)
-    local = (np.asarray(points, dtype=np.float64) - np.asarray(position, dtype=float)) @ rotation
-    inside = ((np.abs(local[:, 0]) <= opening_m / 2)
-              & (np.abs(local[:, 1]) <= geometry.pad_width_m / 2)
-              & (local[:, 2] >= geometry.palm_face_z_m) & (local[:, 2] <= geometry.fingertip_z_m))
-    return int(inside.sum())
+    local = _in_grasp_frame(points, position, orientation)
+    return int((_in_finger_slab(local, geometry) & (np.abs(local[:, 0]) <= opening_m / 2)).sum())
 
 
 def clearing_width(points: np.ndarray, position: np.ndarray, orientation: np.ndarray,
@@ -72,10 +82,8 @@ def clearing_width(points: np.ndarray, position: np.ndarray, orientation: np.nda
     """Opening (metres) the fingers need to pass the observed points of an (N, 3) world cloud on
     the way in: twice the largest |x| of the points inside the fingers' slab (|y| <= pad width
     / 2, palm face <= z <= fingertips, grasp frame); 0 when none lies there."""
-    rotation = np.array(p.getMatrixFromQuaternion(list(map(float, orientation)))).reshape(3, 3)
-    local = (np.asarray(points, dtype=np.float64) - np.asarray(position, dtype=float)) @ rotation
-    slab = ((np.abs(local[:, 1]) <= geometry.pad_width_m / 2)
-            & (local[:, 2] >= geometry.palm_face_z_m) & (local[:, 2] <= geometry.fingertip_z_m))
+    local = _in_grasp_frame(points, position, orientation)
+    slab = _in_finger_slab(local, geometry)
     return float(2 * np.abs(local[slab, 0]).max()) if slab.any() else 0.0
 
 
@@ -109,7 +117,7 @@ def placement_check(client: int, gripper: Gripper, position: np.ndarray, orienta
     opening = gripper.geometry.clamp_width(width_m + settings.width_margin_m)
     position = np.asarray(position, dtype=float)
     if cloud is not None and points_between_fingers(cloud, position, orientation, opening,
-                                                 gripper.geometry) < min_points:
+                                                    gripper.geometry) < min_points:
         return Infeasible.NOTHING_BETWEEN_FINGERS
     # the grasp pose, then back along the approach to the pre-grasp pose every APPROACH_STEP_M
     steps = np.linspace(0.0, settings.pregrasp_distance_m,
