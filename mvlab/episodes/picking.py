@@ -15,7 +15,7 @@ Methods (``make_method``):
   ``GraspSettings.grasp_depth_m`` further along the approach, a descending grasp backed off
   until the open gripper clears the table: ``mvlab.sim.gripper.clear_of_floor``), opened at
   least as wide as the observed cloud needs (``clearing_width``), and tried in order of
-  quality until one is feasible (``mvlab.sim.feasibility``: observed points between the pads,
+  quality until one is feasible (``mvlab.sim.feasibility``: observed points between the fingers,
   the open gripper free); the next view only when none is.
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
 * ``ours_random``: the same on the setup's views in a random order (a random feasible view).
@@ -58,7 +58,7 @@ METHODS = ("ours", "ours_topdown", "ours_random", "antipodal", "scene_topdown")
 NO_GRASP = "no_grasp"
 TOP_K = 20
 """Decoded grasps a network method tries per view: most of a view's peaks lie where the
-observed cloud has nothing between the pads, so a longer list finds a feasible one more often."""
+observed cloud has nothing between the fingers, so a longer list finds a feasible one more often."""
 FLIP = np.diag([1.0, -1.0, -1.0])  # a camera looking from the opposite side (right-handed)
 
 
