@@ -45,12 +45,13 @@ grasp-model: $(STAMP)
 	$(BIN)/mvlab task=train_grasp views=sphere task.epochs=30 task.learning_rate=0.001 torch_threads=2 task.output=mvlab/models/weights/grasp_net.pt
 
 # The grasp evaluation table of the README (paper Table III plus pile and clutter rows): every
-# method x scenario on the YCB set, orthographic views as in the paper, a Hydra sweep running two
-# jobs at a time (joblib launcher), then the table recomputed from the recordings.
+# method x scenario on the YCB set, the default sphere grasp views (task.grasp_views, the views
+# the network trains on), a Hydra sweep running two jobs at a time (joblib launcher), then the
+# table recomputed from the recordings.
 GRASP_TABLE := recordings/grasp_table
 grasp-table: $(STAMP)
 	$(BIN)/mvlab -m task=grasp_eval task.scenario=isolated,pile,packed,clutter \
-		task.method=ours,ours_topdown,ours_random,antipodal,scene_topdown views=orthographic \
+		task.method=ours,ours_topdown,ours_random,antipodal,scene_topdown \
 		task.progress=false hydra/launcher=joblib hydra.launcher.n_jobs=2 \
 		hydra.sweep.dir=$(GRASP_TABLE)
 	$(BIN)/python -m analysis.grasp_table $(GRASP_TABLE) -o $(GRASP_TABLE)/grasp.md
@@ -133,7 +134,7 @@ paper: $(STAMP)
 	$(SWEEP) task=offline_cv $(TUNED) modality.rgb_encoder=$(STACK3) \
 		hydra.sweep.dir=$(PAPER)/recognition/offline-stack3
 	$(SWEEP) task=grasp_eval task.method=ours,ours_topdown,ours_random,antipodal,scene_topdown \
-		task.scenario=isolated,pile,packed,clutter views=orthographic task.progress=false \
+		task.scenario=isolated,pile,packed,clutter task.progress=false \
 		task.object_root=$(abspath $(CURDIR)/../shared/ycb) hydra.sweep.dir=$(PAPER)/grasp
 	$(BIN)/python -m analysis.open_ended_table $(PAPER)/recognition -o $(PAPER)/open_ended.md
 	$(BIN)/python -m analysis.offline_table $(PAPER)/recognition -o $(PAPER)/offline.md
