@@ -95,6 +95,32 @@ def test_scene_spec_round_trips_and_rebuilds_to_the_same_poses(world, random_obj
         assert world.objects[body] == obj.spec
 
 
+OFFSET_INERTIA_URDF = """<?xml version="1.0"?>
+<robot name="offset">
+  <link name="base">
+    <inertial><origin xyz="0.03 0.01 0.02"/><mass value="0.2"/>
+      <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <collision><geometry><box size="0.12 0.05 0.03"/></geometry></collision>
+  </link>
+</robot>
+"""
+
+
+def test_a_rebuilt_scene_is_at_rest_when_the_inertial_origin_is_offset(world, tmp_path):
+    # YCB models put their inertial origin away from the link frame; a rebuild that placed the
+    # link frame at the recorded (inertial) pose dropped them centimetres before the first grasp
+    (tmp_path / "offset").mkdir()
+    (tmp_path / "offset" / "model.urdf").write_text(OFFSET_INERTIA_URDF)
+    objects = urdf_object_set(tmp_path)
+    scene = generate_scene(world, "isolated", objects, np.random.default_rng(0), FAST)
+    (body,) = build_scene(world, scene)
+    world.step(120)
+    pos, orn = world.pose(body)
+    assert np.allclose(pos, scene.objects[0].position, atol=5e-4)
+    assert np.allclose(np.abs(orn @ np.asarray(scene.objects[0].orientation_xyzw)), 1.0,
+                       atol=1e-4)
+
+
 def test_generation_is_deterministic_from_the_seed(world, random_objects):
     objects = random_objects[10:14]
     a = generate_scene_from_seed(world, "pile", objects, seed=3, config=FAST)

@@ -182,9 +182,14 @@ class World:
 
     def load_object(self, spec: ObjectSpec, position: np.ndarray | tuple[float, float, float],
                     orientation_xyzw: np.ndarray | tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)) -> int:
-        """Load an object model at a pose (metres, quaternion xyzw); returns its body id.
+        """Load an object model with its base at a pose (metres, quaternion xyzw); returns its
+        body id.
 
-        With ``config.physics`` set, the object's mass, inertia and friction are replaced by it.
+        The pose is that of the base's inertial frame, the frame ``pose`` returns, so a pose read
+        from a settled world loads back at rest. (pybullet's loadURDF places the URDF's link
+        frame instead, which differs wherever a model's inertial origin is offset: reloading a
+        recorded YCB scene that way dropped objects by up to 10 cm.) With ``config.physics``
+        set, the object's mass, inertia and friction are replaced by it.
         """
         if not Path(spec.urdf).is_file():
             raise FileNotFoundError(f"object {spec.instance_id!r}: URDF not found: {spec.urdf}")
@@ -192,6 +197,7 @@ class World:
                           baseOrientation=list(map(float, orientation_xyzw)),
                           globalScaling=float(spec.scale), flags=self._urdf_flags,
                           physicsClientId=self.client)
+        self.set_pose(body, np.asarray(position, float), np.asarray(orientation_xyzw, float))
         if self.config.physics is not None:
             apply_object_physics(self.client, body, self.config.physics)
         self.objects[body] = spec
