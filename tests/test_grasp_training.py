@@ -4,6 +4,7 @@ learnt, split and results follow the seed."""
 import numpy as np
 import pytest
 import torch
+from torch.optim.optimizer import register_optimizer_step_pre_hook
 
 from mvlab.grasp.inference import predict_grasp_maps, predict_grasps
 from mvlab.grasp.maps import draw_grasp_maps
@@ -150,3 +151,23 @@ def test_training_fits_an_easy_box_set_on_held_in_views() -> None:
     assert held_in[1] >= 0.8 > before  # jaw = width / 2 against any positive of the view
     rates = metrics["val_success_rate"]
     assert metrics["best_epoch"] == rates.index(max(rates))  # the first epoch at the best rate
+
+
+def test_the_cosine_schedule_decays_the_rate_and_an_unknown_schedule_is_rejected() -> None:
+    samples = synthetic_blob_samples(8, 32, np.random.default_rng(0))
+    model = build_grasp_net(GraspNetConfig(max_width_px=20.0), seed=0)
+    seen: list[float] = []
+
+    def record(optimiser, *args, **kwargs):  # an optimiser step hook: the rate it stepped with
+        seen.append(optimiser.param_groups[0]["lr"])
+
+    hook = register_optimizer_step_pre_hook(record)
+    try:
+        train_grasp_net(model, samples, TrainingSettings(epochs=4, batch_size=8, augment=None,
+                                                         lr_schedule="cosine", progress=False))
+    finally:
+        hook.remove()
+    assert seen[0] == pytest.approx(1e-3) and seen[-1] < seen[0] / 2
+    assert all(a >= b for a, b in zip(seen[:-1], seen[1:], strict=True))
+    with pytest.raises(ValueError, match="lr_schedule"):
+        TrainingSettings(lr_schedule="step")

@@ -32,6 +32,7 @@ from mvlab.models.grasp_net import GraspNet, GraspNetOutput
 from mvlab.progress import progress_bar
 
 HUBER_DELTA = 1.0
+LR_SCHEDULES = ("cosine", "constant")
 
 
 @dataclass(frozen=True)
@@ -39,11 +40,14 @@ class TrainingSettings:
     """Optimisation and evaluation settings; ``augment=None`` trains on the views as they are,
     ``jaw_px`` is the rectangle jaw size of the targets and of the strict metric (None =
     width / 2), ``quality_floor`` the quality target of a positive of score 0
-    (``mvlab.grasp.maps``; None: every positive is 1)."""
+    (``mvlab.grasp.maps``; None: every positive is 1); ``lr_schedule``: "cosine" decays the
+    learning rate to zero over the epochs (steadier late epochs for model selection),
+    "constant" keeps it."""
 
     epochs: int = 50
     batch_size: int = 16
     learning_rate: float = 1e-3
+    lr_schedule: str = "constant"
     reconstruction_weight: float = 1.0
     val_fraction: float = 0.2
     test_fraction: float = 0.0
@@ -59,6 +63,9 @@ class TrainingSettings:
             raise ValueError("TrainingSettings: epochs and batch_size must be >= 1")
         if self.learning_rate <= 0 or self.reconstruction_weight < 0:
             raise ValueError("TrainingSettings: learning_rate > 0, reconstruction_weight >= 0")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"TrainingSettings.lr_schedule must be one of {LR_SCHEDULES}, "
+                             f"got {self.lr_schedule!r}")
         if not (0 < self.val_fraction < 1 and 0 <= self.test_fraction < 1
                 and self.val_fraction + self.test_fraction < 1):
             raise ValueError(
@@ -173,6 +180,8 @@ def train_grasp_net(
     shuffle = torch.Generator().manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
     optimiser = torch.optim.Adam(model.parameters(), lr=settings.learning_rate)
+    schedule = (torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=settings.epochs)
+                if settings.lr_schedule == "cosine" else None)
     val_samples = [samples[i] for i in val_idx]
     train_losses: list[float] = []
     val_losses: list[float] = []
@@ -204,6 +213,8 @@ def train_grasp_net(
             loss.backward()
             optimiser.step()
             total += loss.item() * len(batch)
+        if schedule is not None:
+            schedule.step()
         val_loss, val_rate, strict_rate = validate(model, val_samples, settings)
         train_losses.append(total / len(order))
         val_losses.append(val_loss)

@@ -259,6 +259,7 @@ class TrainGraspTask:
     epochs: int = 50
     batch_size: int = 16
     learning_rate: float = 1e-3
+    lr_schedule: str = "constant"  # or cosine (mvlab.grasp.training.TrainingSettings)
     reconstruction_weight: float = 1.0
     val_fraction: float = 0.2
     test_fraction: float = 0.1

@@ -61,7 +61,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     model = build_grasp_net(GraspNetConfig(max_width_px=float(max_width_px)), seed=ctx.seed)
     settings = TrainingSettings(
         epochs=task.epochs, batch_size=task.batch_size, learning_rate=task.learning_rate,
-        reconstruction_weight=task.reconstruction_weight, val_fraction=task.val_fraction,
+        lr_schedule=task.lr_schedule, reconstruction_weight=task.reconstruction_weight,
+        val_fraction=task.val_fraction,
         test_fraction=task.test_fraction, seed=ctx.seed, jaw_px=jaw_px,
         quality_floor=None if task.quality_floor is None else float(task.quality_floor),
         augment=AugmentSettings() if task.augment else None,
