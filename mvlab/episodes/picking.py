@@ -293,14 +293,16 @@ class SceneGraspMethod(NetworkGraspMethod):
 
 @dataclass
 class AntipodalMethod:
-    """Analytic antipodal grasps on the object cloud (no learning), tried best first (up to
-    max_tries) with the same opening rule and feasibility check as the network methods."""
+    """Analytic antipodal grasps on the object cloud (no learning), tried best first with the
+    same opening rule and feasibility check as the network methods; max_tries caps how many
+    (None: every candidate, as GPD / Dex-Net rank all theirs: on isolated YCB, 3 placements
+    per object, 20 tries left 11 of 59 attempts without a feasible grasp, all of them 5 of 55)."""
 
     name: str = "antipodal"
     settings: AntipodalSettings = field(default_factory=AntipodalSettings)
     execution: GraspSettings = field(default_factory=GraspSettings)
     max_approach_up: float = MAX_APPROACH_UP
-    max_tries: int = TOP_K
+    max_tries: int | None = None
 
     def decide(self, world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
                rng: np.random.Generator) -> GraspDecision | None:
@@ -308,7 +310,7 @@ class AntipodalMethod:
         geometry = gripper.geometry
         grasps = antipodal_grasps(cloud.points, geometry.stroke_m, world.table_top_z,
                                   geometry.fingertip_z_m, rng, self.settings)
-        for grasp in grasps[: self.max_tries]:
+        for grasp in grasps[: self.max_tries]:  # [:None] is every candidate
             orientation = Rotation.from_matrix(grasp.rotation).as_quat(canonical=True)
             width = max(grasp.width, clearing_width(cloud.points, grasp.centre, orientation,
                                                     geometry))
