@@ -18,6 +18,7 @@ from mvlab.sim.scenes import (
 )
 from mvlab.sim.urdf_set import urdf_object_set
 from mvlab.sim.world import World, WorldConfig
+from tests.box_urdf import write_box_urdf
 
 FAST = SceneConfig(drop_pause=0.1)
 
@@ -149,3 +150,19 @@ def test_basket_contains_an_object_dropped_into_it(world, random_objects):
     assert left.contains(body) and not right.contains(body)
     lo, hi = left.inner_aabb
     assert lo[2] > world.table_top_z and hi[2] - lo[2] > 0.05
+
+
+def test_a_tall_object_standing_in_a_basket_is_in_it(world, tmp_path):
+    # the rule a grasp's success uses: clear_table must not see a placed bottle as still on the
+    # table (it was picked again and counted twice)
+    (tmp_path / "tall").mkdir()
+    write_box_urdf(tmp_path / "tall" / "model.urdf", "tall", (0.04, 0.04, 0.30))
+    world.reset()
+    left, right = world.baskets
+    lo, hi = left.inner_aabb
+    body = world.load_object(urdf_object_set(tmp_path)[0],
+                             ((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2] + 0.151))
+    world.settle(1.0)
+    box_lo, box_hi = world.aabb(body)
+    assert (box_lo[2] + box_hi[2]) / 2 > hi[2]  # its centre stands above the rim
+    assert left.contains(body) and not right.contains(body)

@@ -446,7 +446,7 @@ def run_round(table: Table, recogniser: Recogniser, teach: Sequence[TeachView],
                                                 "attempts": 0, "basket": None}
                                 for o in scene.objects}
     decisions: list[Decision] = []
-    attempts = successes = sorted_ok = consecutive = first_right = 0
+    attempts = successes = consecutive = first_right = 0
     stop = "clear"
     k = 0
     while True:
@@ -501,19 +501,21 @@ def run_round(table: Table, recogniser: Recogniser, teach: Sequence[TeachView],
         objects[target]["attempts"] += 1
         if result.success:
             successes += 1
-            sorted_ok += side == baskets[truth]
             objects[target]["basket"] = side
             consecutive = 0
         else:
             consecutive += 1
         k += 1
     placed = len(scene.objects)
+    in_basket = [o for o in objects.values() if o["basket"] is not None]
+    sorted_ok = sum(o["basket"] == baskets[o["category"]] for o in in_basket)
     recognised = sum(o["predicted"] is not None for o in objects.values())
     row = {
-        "round": round_index, "scene_seed": scene.seed, "placed": placed, "cleared": successes,
+        "round": round_index, "scene_seed": scene.seed, "placed": placed,
+        "cleared": len(in_basket),
         "sorted": sorted_ok, "attempts": attempts, "successes": successes,
         "grasp_success_rate": successes / attempts if attempts else None,
-        "cleared_rate": successes / placed if placed else None,
+        "cleared_rate": len(in_basket) / placed if placed else None,
         "sorted_rate": sorted_ok / placed if placed else None,
         "first_prediction_accuracy": first_right / recognised if recognised else None,
         "questions": questions, "corrections": corrections,
@@ -589,9 +591,10 @@ def rows_from_recording(path) -> list[dict]:
                 firsts.setdefault(info["object_id"], info["predicted"] == info["category"])
         asks = [e for e in interactions if e["experiment"] == r]
         wins = [a for a in mine if a["outcome"] == "success"]
+        placed = {a["object_id"]: a for a in wins}  # an object's last placement counts
         rows.append({
-            "round": r, "placed": len(scene["objects"]), "cleared": len(wins),
-            "sorted": sum(a["basket"] == a["category_basket"] for a in wins),
+            "round": r, "placed": len(scene["objects"]), "cleared": len(placed),
+            "sorted": sum(a["basket"] == a["category_basket"] for a in placed.values()),
             "attempts": len(mine), "successes": len(wins),
             "first_prediction_accuracy": float(np.mean(list(firsts.values())))
             if firsts else None,

@@ -16,6 +16,7 @@ import pybullet as p
 
 from mvlab.sim.camera import Camera, CameraIntrinsics, KinectNoise, RGBDFrame, enable_renderer
 from mvlab.sim.camera import look_at as camera_look_at
+from mvlab.sim.grasp_execution import BasketRegion
 from mvlab.sim.objects import ObjectSpec
 from mvlab.sim.physics import ObjectPhysics, apply_object_physics
 
@@ -90,10 +91,9 @@ class Basket:
         return np.array([centre[0], centre[1], hi[2] + (hi[2] - lo[2])])
 
     def contains(self, body_id: int) -> bool:
-        """Whether the centre of the body's AABB lies inside the basket's inner volume."""
-        lo, hi = body_aabb(self.client, body_id)
-        centre = (lo + hi) / 2.0
-        return bool(np.all(centre >= self.inner_aabb[0]) and np.all(centre <= self.inner_aabb[1]))
+        """Whether the body lies in the basket, by the rule a grasp's success uses
+        (``BasketRegion.contains``: tall objects standing in it count)."""
+        return BasketRegion.from_aabb(self.inner_aabb).contains(*body_aabb(self.client, body_id))
 
 
 class World:
