@@ -22,6 +22,18 @@ def test_maps_mark_the_centre_third_of_each_rectangle() -> None:
     assert maps.quality.sum() == np.count_nonzero(maps.width)
 
 
+def test_a_spot_marks_only_the_square_around_each_centre() -> None:
+    grasp = Grasp2D(16.0, 16.0, 0.0, 12.0)
+    spot = draw_grasp_maps([grasp], (32, 32), 24.0, spot_px=2.0)
+    rectangle = draw_grasp_maps([grasp], (32, 32), 24.0)
+    assert np.argwhere(spot.quality > 0).tolist() == [
+        [v, u] for v in (15, 16, 17) for u in (15, 16, 17)]
+    assert (rectangle.quality > 0).sum() > 9
+    assert spot.width[16, 16] == pytest.approx(0.5) and spot.cos2[16, 16] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="spot_px"):
+        draw_grasp_maps([grasp], (32, 32), 24.0, spot_px=0.0)
+
+
 def test_a_quality_floor_ranks_positives_by_their_score() -> None:
     low, high = Grasp2D(20.0, 32.0, 0.0, 12.0, quality=0.2), Grasp2D(44.0, 32.0, 0.0, 12.0,
                                                                      quality=0.8)

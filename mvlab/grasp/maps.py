@@ -52,11 +52,15 @@ def draw_grasp_maps(
     jaw_px: float | None = None,
     centre_fraction: float = CENTRE_FRACTION,
     quality_floor: float | None = None,
+    spot_px: float | None = None,
 ) -> GraspMaps:
     """Training targets for an (H, W) view from its positive grasps (pixels, radians).
 
     The pixel nearest each grasp centre is always marked, so small grasps leave a trace.
     quality_floor None: positives are 1; a number f in [0, 1): f + (1 - f) x grasp.quality.
+    spot_px: mark a spot_px square (aligned with the grasp) around each centre instead of the
+    rectangle's centre third x jaw: dense labels (a candidate every other pixel) then say only
+    what was tested, where the rectangle also marks neighbours the labeller found invalid.
     """
     if max_width_px <= 0:
         raise ValueError(f"max_width_px must be positive, got {max_width_px}")
@@ -64,6 +68,8 @@ def draw_grasp_maps(
         raise ValueError(f"quality_floor must be None or in [0, 1), got {quality_floor}")
     if not 0 < centre_fraction <= 1:
         raise ValueError(f"centre_fraction must be in (0, 1], got {centre_fraction}")
+    if spot_px is not None and not spot_px > 0:
+        raise ValueError(f"spot_px must be None or > 0 pixels, got {spot_px}")
     height, width = shape
     quality = np.zeros(shape, np.float32)
     cos2 = np.zeros(shape, np.float32)
@@ -77,9 +83,12 @@ def draw_grasp_maps(
         du, dv = cols - grasp.u, rows - grasp.v
         along = du * np.cos(grasp.angle) + dv * np.sin(grasp.angle)
         across = -du * np.sin(grasp.angle) + dv * np.cos(grasp.angle)
-        mask = (np.abs(along) <= grasp.width * centre_fraction / 2.0) & (
-            np.abs(across) <= grasp.jaw_size(jaw_px) / 2.0
-        )
+        if spot_px is None:
+            half_along, half_across = grasp.width * centre_fraction / 2.0, grasp.jaw_size(
+                jaw_px) / 2.0
+        else:
+            half_along = half_across = spot_px / 2.0
+        mask = (np.abs(along) <= half_along) & (np.abs(across) <= half_across)
         centre_v, centre_u = int(round(grasp.v)), int(round(grasp.u))
         if 0 <= centre_v < height and 0 <= centre_u < width:
             mask[centre_v, centre_u] = True

@@ -40,9 +40,10 @@ class TrainingSettings:
     """Optimisation and evaluation settings; ``augment=None`` trains on the views as they are,
     ``jaw_px`` is the rectangle jaw size of the targets and of the strict metric (None =
     width / 2), ``quality_floor`` the quality target of a positive of score 0
-    (``mvlab.grasp.maps``; None: every positive is 1); ``lr_schedule``: "cosine" decays the
-    learning rate to zero over the epochs (steadier late epochs for model selection),
-    "constant" keeps it."""
+    (``mvlab.grasp.maps``; None: every positive is 1), ``spot_px`` the square marked around a
+    positive's centre (None: the GG-CNN rectangle's centre third x jaw); ``lr_schedule``:
+    "cosine" decays the learning rate to zero over the epochs (steadier late epochs for model
+    selection), "constant" keeps it."""
 
     epochs: int = 50
     batch_size: int = 16
@@ -54,6 +55,7 @@ class TrainingSettings:
     seed: int = 0
     jaw_px: float | None = None
     quality_floor: float | None = 0.5
+    spot_px: float | None = None
     augment: AugmentSettings | None = field(default_factory=AugmentSettings)
     decode: DecodeSettings = field(default_factory=DecodeSettings)
     progress: bool = True
@@ -129,7 +131,8 @@ def _batch_tensors(
     maps = np.stack(
         [
             draw_grasp_maps(grasps, view.shape, max_width_px, settings.jaw_px,
-                            quality_floor=settings.quality_floor).stack()
+                            quality_floor=settings.quality_floor,
+                            spot_px=settings.spot_px).stack()
             for view, grasps in zip(views, grasp_sets, strict=True)
         ]
     )

@@ -271,6 +271,8 @@ class TrainGraspTask:
     min_precision: float = 0.9
     # quality target of a positive: floor + (1 - floor) x its analytic score (None: 1 for all)
     quality_floor: float | None = 0.5
+    # the square marked around each positive's centre, pixels (None: the rectangle's centre third)
+    spot_px: float | None = None
     jaw_px: float | None = None
     max_width_px: float | None = None
     output: str | None = None

@@ -65,6 +65,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         val_fraction=task.val_fraction,
         test_fraction=task.test_fraction, seed=ctx.seed, jaw_px=jaw_px,
         quality_floor=None if task.quality_floor is None else float(task.quality_floor),
+        spot_px=None if task.spot_px is None else float(task.spot_px),
         augment=AugmentSettings() if task.augment else None,
         progress=task.progress)
     objects = [key.rsplit(":", 1)[0] for key in data.keys]  # "episode:instance:view"
