@@ -84,3 +84,24 @@ def test_reconstruction_weight_zero_switches_the_term_off() -> None:
     # maps equal to the targets: what is left is the reconstruction term, linear in its weight
     one = grasp_loss(out, targets, depth, 1.0).item()
     assert one > 0.0 and grasp_loss(out, targets, depth, 2.5).item() == pytest.approx(2.5 * one)
+
+
+def test_skip_connections_feed_fine_encoder_features_into_the_decoder() -> None:
+    config = GraspNetConfig(skip_connections=True)
+    # decoder layer 4 (first at 1/4 resolution) takes encoder layer 3, layer 6 (1/2) layer 1
+    assert config.skip_sources() == (None, None, None, None, 3, None, 1)
+    assert GraspNetConfig().skip_sources() == (None,) * 7
+    model = build_grasp_net(config, seed=0).eval()
+    plain = build_grasp_net(seed=0).eval()
+    x = torch.rand(2, 1, 64, 64)
+    with torch.no_grad():
+        out = model(x)
+        assert out.maps().shape == (2, 4, 64, 64)
+        assert model.encode(x).shape == plain.encode(x).shape  # the same representation
+    deconvs = [m for m in model.decoder if isinstance(m, torch.nn.ConvTranspose2d)]
+    assert len(deconvs) == 7
+    # ConvTranspose2d weights are (in, out, k, k): decoder channels + the encoder's
+    assert deconvs[4].weight.shape[0] == 32 + 32 and deconvs[6].weight.shape[0] == 16 + 16
+    assert deconvs[5].weight.shape[0] == 16
+    assert GraspNetConfig.from_dict(GraspNetConfig().to_dict() | {"skip_connections": True}) \
+        == config

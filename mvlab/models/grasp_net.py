@@ -6,6 +6,11 @@ the input's size. The seventh transposed convolution has five output channels, o
 reconstructed depth (sigmoid), Q (sigmoid), cos 2phi and sin 2phi (tanh), W (sigmoid). So the
 heads are channels of the last deconvolution and the decoder has exactly seven layers.
 The flattened output of the eighth convolution is the object's depth representation.
+
+``skip_connections`` (off in the paper's network) feeds the encoder's feature map of a
+resolution into the first decoder layer working at that resolution (U-Net style, by
+concatenation; the bottleneck's own resolution excluded), so the maps are not limited to what
+the 8x8 bottleneck can place: a bottleneck cell spans 8x8 pixels (56 mm of a grasp view).
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ class GraspNetConfig:
     decoder_channels: tuple[int, ...] = (16, 32, 32, 32, 16, 16)
     decoder_strides: tuple[int, ...] = (1, 1, 1, 2, 1, 2, 2)
     max_width_px: float = 40.0
+    skip_connections: bool = False
 
     def __post_init__(self) -> None:
         checks = [
@@ -58,6 +64,22 @@ class GraspNetConfig:
     def total_stride(self) -> int:
         """Down-sampling factor of the encoder; input sides must be multiples of it."""
         return math.prod(self.encoder_strides)
+
+    def skip_sources(self) -> tuple[int | None, ...]:
+        """Per decoder layer, the encoder layer whose output it also takes (None: none)."""
+        last_at: dict[int, int] = {}  # down-sampling factor -> last encoder layer there
+        factor = 1
+        for i, s in enumerate(self.encoder_strides):
+            factor *= s
+            last_at[factor] = i
+        sources: list[int | None] = []
+        factor, used = self.total_stride, {self.total_stride}
+        for s in self.decoder_strides:
+            take = self.skip_connections and factor in last_at and factor not in used
+            sources.append(last_at[factor] if take else None)
+            used.add(factor)
+            factor //= s
+        return tuple(sources)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (lists, numbers) for checkpoints and configs."""
@@ -117,7 +139,11 @@ class GraspNet(nn.Module):
                 )
             )
         )
-        decoder_in = (cfg.encoder_channels[-1], *cfg.decoder_channels)
+        self._skips = cfg.skip_sources()
+        decoder_in = tuple(
+            c + (0 if src is None else cfg.encoder_channels[src])
+            for c, src in zip((cfg.encoder_channels[-1], *cfg.decoder_channels), self._skips,
+                              strict=True))
         decoder_out = (*cfg.decoder_channels, OUTPUT_CHANNELS)
         layers: list[nn.Module] = []
         for i, (c_in, c_out, s) in enumerate(
@@ -127,6 +153,12 @@ class GraspNet(nn.Module):
             if i < DECODER_LAYERS - 1:
                 layers += [nn.BatchNorm2d(c_out), nn.ReLU(inplace=True)]
         self.decoder = nn.Sequential(*layers)
+        # decoder modules per layer (the deconvolution, then its batch norm and ReLU if any)
+        self._decoder_layers: list[list[int]] = []
+        for index, module in enumerate(self.decoder):
+            if isinstance(module, nn.ConvTranspose2d):
+                self._decoder_layers.append([])
+            self._decoder_layers[-1].append(index)
 
     def _check_input(self, x: torch.Tensor) -> None:
         stride = self.config.total_stride
@@ -152,8 +184,23 @@ class GraspNet(nn.Module):
         stride = self.config.total_stride
         return self.config.encoder_channels[-1] * (height // stride) * (width // stride)
 
+    def _decode(self, x: torch.Tensor) -> torch.Tensor:
+        self._check_input(x)
+        if not self.config.skip_connections:
+            return self.decoder(self.encoder(x))
+        features = []
+        for layer in self.encoder:
+            x = layer(x)
+            features.append(x)
+        for source, indices in zip(self._skips, self._decoder_layers, strict=True):
+            if source is not None:
+                x = torch.cat([x, features[source]], dim=1)
+            for i in indices:
+                x = self.decoder[i](x)
+        return x
+
     def forward(self, x: torch.Tensor) -> GraspNetOutput:
-        raw = self.decoder(self.bottleneck(x))
+        raw = self._decode(x)
         return GraspNetOutput(
             reconstruction=torch.sigmoid(raw[:, 0:1]),
             quality=torch.sigmoid(raw[:, 1:2]),

@@ -273,6 +273,8 @@ class TrainGraspTask:
     quality_floor: float | None = 0.5
     # the square marked around each positive's centre, pixels (None: the rectangle's centre third)
     spot_px: float | None = None
+    # U-Net-style encoder features into the decoder (mvlab.models.grasp_net; the paper: off)
+    skip_connections: bool = False
     jaw_px: float | None = None
     max_width_px: float | None = None
     output: str | None = None
