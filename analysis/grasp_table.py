@@ -24,7 +24,8 @@ from analysis.recordings import markdown_cli, run_config
 from mvlab.episodes.grasp_eval import summarize, wilson_interval
 from mvlab.record import Recording
 
-METHOD_LABELS = {"antipodal": "Antipodal (analytic)", "ours_topdown": "Ours (top-down)",
+METHOD_LABELS = {"antipodal": "Antipodal (analytic)",
+                 "antipodal_3d": "Antipodal 3D (normals)", "ours_topdown": "Ours (top-down)",
                  "ours_random": "Ours (random)", "ours": "Ours",
                  "scene_topdown": "Scene top-down (GG-CNN-style)"}
 SCENARIO_ORDER = {"isolated": 0, "packed": 1, "pile": 2, "clutter": 3}

@@ -86,9 +86,10 @@ def test_same_seed_same_attempts_and_every_method_the_same_scenes(boxes):
     assert first[0].scene != first[1].scene
 
 
-def test_antipodal_baseline_grasps_an_isolated_box(boxes):
+@pytest.mark.parametrize("method", ["antipodal", "antipodal_3d"])
+def test_antipodal_baselines_grasp_an_isolated_box(boxes, method):
     settings = EvalSettings("isolated", rounds=1, attempts_per_placement=1)
-    result = run_round(make_picker(make_method("antipodal")), "antipodal", boxes, settings, 0, 0)
+    result = run_round(make_picker(make_method(method)), method, boxes, settings, 0, 0)
     (attempt,) = result.attempts
     assert attempt["outcome"] == "success" and attempt["lifted"], attempt
     assert result.cleared and attempt["pose"] is not None

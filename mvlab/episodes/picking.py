@@ -19,7 +19,10 @@ Methods (``make_method``):
   the open gripper free); the next view only when none is.
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
 * ``ours_random``: the same on the setup's views in a random order (a random feasible view).
-* ``antipodal``: the analytic baseline of ``mvlab.grasp.antipodal``, same feasibility check.
+* ``antipodal``: the analytic baseline of ``mvlab.grasp.antipodal`` (contact pairs on the
+  cloud's top-down silhouette, approached from above), same feasibility check.
+* ``antipodal_3d``: the same with contact pairs on the cloud itself and estimated normals
+  (GPD / Dex-Net style, ``mvlab.grasp.antipodal.antipodal_3d_grasps``).
 * ``scene_topdown``: a GG-CNN-style scene-level baseline: the same network architecture, with
   its own weights trained on scene views (``task=grasp_data_scene``), on one top-down view of
   the scene around the target (neighbours included, ``mvlab.views.scene``), same lift,
@@ -36,7 +39,7 @@ from typing import Protocol
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from mvlab.grasp.antipodal import AntipodalSettings, antipodal_grasps
+from mvlab.grasp.antipodal import AntipodalSettings, antipodal_3d_grasps, antipodal_grasps
 from mvlab.grasp.decode import DecodeSettings, decode_grasps
 from mvlab.grasp.inference import predict_grasp_maps
 from mvlab.grasp.representation import Grasp2D, Grasp6D, grasp_to_world, metric_depth_image
@@ -54,7 +57,9 @@ from mvlab.views.projection import ViewBatch
 from mvlab.views.scene import scene_topdown_view
 from mvlab.views.viewpoints import OrthographicSetup, camera_rotations
 
-METHODS = ("ours", "ours_topdown", "ours_random", "antipodal", "scene_topdown")
+METHODS = ("ours", "ours_topdown", "ours_random", "antipodal", "antipodal_3d", "scene_topdown")
+ANALYTIC = ("antipodal", "antipodal_3d")
+"""The methods without a network."""
 NO_GRASP = "no_grasp"
 TOP_K = 20
 """Decoded grasps a network method tries per view: most of a view's peaks lie where the
@@ -300,6 +305,7 @@ class AntipodalMethod:
 
     name: str = "antipodal"
     settings: AntipodalSettings = field(default_factory=AntipodalSettings)
+    sampler: Callable = antipodal_grasps
     execution: GraspSettings = field(default_factory=GraspSettings)
     max_approach_up: float = MAX_APPROACH_UP
     max_tries: int | None = None
@@ -308,8 +314,8 @@ class AntipodalMethod:
                rng: np.random.Generator) -> GraspDecision | None:
         start = time.perf_counter()
         geometry = gripper.geometry
-        grasps = antipodal_grasps(cloud.points, geometry.stroke_m, world.table_top_z,
-                                  geometry.fingertip_z_m, rng, self.settings)
+        grasps = self.sampler(cloud.points, geometry.stroke_m, world.table_top_z,
+                              geometry.fingertip_z_m, rng, self.settings)
         for grasp in grasps[: self.max_tries]:  # [:None] is every candidate
             orientation = Rotation.from_matrix(grasp.rotation).as_quat(canonical=True)
             width = max(grasp.width, clearing_width(cloud.points, grasp.centre, orientation,
@@ -330,7 +336,8 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
                 decode: DecodeSettings | None = None, execution: GraspSettings | None = None,
                 max_approach_up: float = MAX_APPROACH_UP,
                 antipodal: AntipodalSettings | None = None) -> GraspMethod:
-    """ours | ours_topdown | ours_random | antipodal | scene_topdown (see the module docstring).
+    """ours | ours_topdown | ours_random | antipodal | antipodal_3d | scene_topdown (see the
+    module docstring).
 
     The network methods need ``net`` (for scene_topdown the scene-view network); setup /
     projection / decode default to the orthographic setup, the default projection and
@@ -338,8 +345,10 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
     the picker executes with (its width margin and pre-grasp distance shape the check).
     """
     execution = execution or GraspSettings()
-    if name == "antipodal":
-        return AntipodalMethod(settings=antipodal or AntipodalSettings(), execution=execution,
+    if name in ANALYTIC:
+        sampler = antipodal_grasps if name == "antipodal" else antipodal_3d_grasps
+        return AntipodalMethod(name=name, settings=antipodal or AntipodalSettings(),
+                               sampler=sampler, execution=execution,
                                max_approach_up=max_approach_up)
     views = {"ours": "entropy", "ours_topdown": "topdown", "ours_random": "random"}
     if name not in METHODS:

@@ -1,5 +1,12 @@
 """Analytic antipodal grasps of an object cloud, no learning (the Dex-Net 2.0 / GPD family).
 
+Two samplers. ``antipodal_grasps`` (top-down, the ``antipodal`` baseline) is described below.
+``antipodal_3d_grasps`` (``antipodal_3d``) samples contact pairs on the cloud itself with
+normals estimated from each point's neighbours (PCA, oriented away from the cloud's centroid),
+keeps pairs whose connecting line lies in both friction cones and whose distance fits the
+stroke, and approaches each pair from the direction perpendicular to its closing line that is
+closest to straight down, with the pads' centre at the pair's midpoint.
+
 A single camera rarely sees two opposite faces of an object, so contacts are sampled where a
 top-down gripper touches it: on the boundary of the cloud's silhouette on the table plane (the
 cloud seen from above, rasterised at ``cell_m``). Each boundary cell's outward normal is the
@@ -12,10 +19,11 @@ centre ``depth_m`` below the object's top there, and its fingertips above ``floo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.ndimage import binary_closing, binary_erosion, gaussian_filter
+from scipy.spatial import cKDTree
 
 
 @dataclass(frozen=True)
@@ -53,11 +61,13 @@ class AntipodalGrasp:
     width: float
     quality: float
     contacts: np.ndarray
+    approach: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
 
     @property
     def rotation(self) -> np.ndarray:
-        """Gripper frame (3, 3), columns X (closing), Y = Z x X, Z (approach, straight down)."""
-        z = np.array([0.0, 0.0, -1.0])
+        """Gripper frame (3, 3), columns X (closing), Y = Z x X, Z (approach, unit, at right
+        angles to the closing axis; straight down for the top-down sampler)."""
+        z = self.approach
         return np.stack([self.closing, np.cross(z, self.closing), z], axis=1)
 
 
@@ -144,3 +154,62 @@ def _grasp(a: np.ndarray, b: np.ndarray, quality: float, occupied: np.ndarray, t
     contacts = np.array([np.append(a, z), np.append(b, z)])
     width = float(np.linalg.norm(b - a)) + s.cell_m  # cell centres lie half a cell inside
     return AntipodalGrasp(centre, closing, width, float(np.clip(quality, 0.0, 1.0)), contacts)
+
+
+def estimate_normals(points: np.ndarray, neighbours: int = 12) -> np.ndarray:
+    """Unit normals (N, 3) of an (N, 3) cloud: the least-variance axis of each point's
+    ``neighbours`` nearest points, turned away from the cloud's centroid."""
+    k = min(neighbours, len(points))
+    _, index = cKDTree(points).query(points, k=k)
+    local = points[index] - points[index].mean(axis=1, keepdims=True)
+    _, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", local, local))
+    normals = vectors[:, :, 0]
+    outward = np.einsum("ni,ni->n", normals, points - points.mean(axis=0)) < 0
+    normals[outward] *= -1
+    return normals
+
+
+def antipodal_3d_grasps(points: np.ndarray, stroke_m: float, floor_z: float, fingertip_m: float,
+                        rng: np.random.Generator,
+                        settings: AntipodalSettings | None = None) -> list[AntipodalGrasp]:
+    """Antipodal grasps of an (N, 3) world cloud (metres) from contact pairs with estimated
+    normals (module docstring), best first; arguments as ``antipodal_grasps``. Empty when no
+    pair qualifies (a single camera often sees no two opposite faces)."""
+    s = settings or AntipodalSettings()
+    pts = np.asarray(points, dtype=np.float64)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) < 3:
+        return []
+    normals = estimate_normals(pts)
+    cos_cone = np.cos(np.arctan(s.friction))
+    max_width = s.max_width_fraction * stroke_m
+    down = np.array([0.0, 0.0, -1.0])
+    chosen = rng.choice(len(pts), size=min(s.contacts, len(pts)), replace=False)
+    grasps: list[AntipodalGrasp] = []
+    for i in chosen:
+        d = pts - pts[i]
+        width = np.linalg.norm(d, axis=1)
+        direction = d / np.where(width > 0, width, 1.0)[:, None]
+        align_i = -(direction @ normals[i])
+        align_j = np.einsum("ij,ij->i", direction, normals)
+        ok = ((width > 2 * s.cell_m) & (width <= max_width) & (align_i >= cos_cone)
+              & (align_j >= cos_cone))
+        if not np.any(ok):
+            continue
+        score = np.where(ok, s.alignment_weight * (np.minimum(align_i, align_j) - cos_cone)
+                         / (1 - cos_cone) + (1 - s.alignment_weight) * (1 - width / stroke_m),
+                         -np.inf)
+        j = int(np.argmax(score))
+        closing = direction[j]
+        approach = down - (down @ closing) * closing
+        if np.linalg.norm(approach) < 0.1:  # a vertical closing line: no approach from above
+            continue
+        approach /= np.linalg.norm(approach)
+        centre = (pts[i] + pts[j]) / 2
+        if centre[2] + fingertip_m * approach[2] < floor_z + s.floor_clearance_m:
+            continue
+        grasps.append(AntipodalGrasp(centre, closing, float(width[j]),
+                                     float(np.clip(score[j], 0.0, 1.0)),
+                                     np.stack([pts[i], pts[j]]), approach))
+    grasps.sort(key=lambda g: -g.quality)
+    return grasps

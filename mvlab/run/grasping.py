@@ -46,11 +46,11 @@ def grasp_method(cfg: DictConfig, name: str, setup=None, **options):
     the method needs none), viewpoint setup
     (``setup``, default the run's ``views``), projection and grasp motion settings; ``options``
     go to ``make_method``."""
-    from mvlab.episodes.picking import make_method
+    from mvlab.episodes.picking import ANALYTIC, make_method
     from mvlab.run.recognition import projection_of, viewpoint_setup_of
 
     net = None
-    if name != "antipodal":
+    if name not in ANALYTIC:
         import torch
 
         from mvlab.grasp.checkpoint import load_checkpoint

@@ -136,7 +136,7 @@ def summary_from_recording(path: Path) -> dict:
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict:
     from mvlab.episodes.grasp_eval import run_round, summarize
-    from mvlab.episodes.picking import make_picker
+    from mvlab.episodes.picking import ANALYTIC, make_picker
     from mvlab.run.grasping import grasp_settings
 
     names = method_names(cfg.task.method)
@@ -150,7 +150,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                                                 cfg.task.grasp_views)), "methods": {}}
     from mvlab.record.digest import file_digest
 
-    if any(name not in ("antipodal", "scene_topdown") for name in names):
+    if any(name not in (*ANALYTIC, "scene_topdown") for name in names):
         summary["network"] = {"checkpoint": str(cfg.grasp_checkpoint),
                               "digest": file_digest(cfg.grasp_checkpoint)[:12]}
     if "scene_topdown" in names:
