@@ -30,16 +30,17 @@ from pathlib import Path
 
 from mvlab.run.ray_cluster import local_ray_cluster
 
-JOB = ["task=open_ended", "task.representation=good", "views=orthographic", "experiments=2",
+JOB = ["task=open_ended", "task.representation=good", "views=orthographic",
        "dataset.categories=6", "dataset.instances_per_category=2",
        "dataset.views_per_instance=12", "dataset.elevations_deg=[30]", "torch_threads=1"]
 
 
-def sweep(name: str, jobs: int, work: Path, launcher: list[str],
+def sweep(name: str, jobs: int, work: Path, launcher: list[str], job: list[str],
           env: dict[str, str] | None = None) -> dict:
-    """Run the sweep through ``launcher`` overrides; its wall time and per-job times."""
+    """Run the sweep of ``job`` overrides through ``launcher`` overrides; its wall time and
+    per-job times."""
     sweep_dir = work / name
-    command = [sys.executable, "-m", "mvlab.run.app", "-m", *JOB,
+    command = [sys.executable, "-m", "mvlab.run.app", "-m", *job,
                f"dataset.seed={','.join(map(str, range(jobs)))}", f"cache_dir={work}/cache-{name}",
                f"hydra.sweep.dir={sweep_dir}", *launcher]
     start = time.perf_counter()
@@ -73,21 +74,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--jobs", type=int, default=8)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--experiments", type=int, default=10,
+                        help="open-ended experiments per job: sets a job's length (10: about "
+                             "10 s, against about 1 s of a job's start-up in a worker)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
 
+    job = [*JOB, f"experiments={args.experiments}"]
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="mvlab-bench-sweep-") as tmp:
         work = Path(tmp)
-        rows = {"serial": sweep("serial", args.jobs, work, [])}
+        rows = {"serial": sweep("serial", args.jobs, work, [], job)}
         rows["joblib"] = sweep("joblib", args.jobs, work, [
-            "hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.workers}"])
+            "hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.workers}"], job)
         start = time.perf_counter()
         with local_ray_cluster(cwd=work, num_cpus=args.workers) as env:
             cluster_start_s = time.perf_counter() - start
             rows["ray"] = sweep("ray", args.jobs, work, [
                 "hydra/launcher=ray", f"hydra.launcher.ray.init.address={env['RAY_ADDRESS']}"],
-                env=env)
+                job, env=env)
         rows["ray"]["cluster_start_s"] = cluster_start_s
     serial_wall = rows["serial"]["wall_s"]
     for name, row in rows.items():
@@ -106,7 +111,7 @@ def main() -> None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
             "jobs": args.jobs, "cpus": os.cpu_count(), "load_before": load_before,
-            "load_after": os.getloadavg(), "job": JOB, **rows}, indent=2))
+            "load_after": os.getloadavg(), "job": job, **rows}, indent=2))
 
 
 if __name__ == "__main__":
