@@ -30,9 +30,9 @@ from pathlib import Path
 
 from mvlab.run.ray_cluster import local_ray_cluster
 
-JOB = ["task=open_ended", "task.representation=good", "views=orthographic",
-       "dataset.categories=6", "dataset.instances_per_category=2",
-       "dataset.views_per_instance=12", "dataset.elevations_deg=[30]", "torch_threads=1"]
+JOB = ["task=open_ended", "task.representation=good", "views=orthographic", "experiments=2",
+       "dataset.instances_per_category=2", "dataset.views_per_instance=12",
+       "dataset.elevations_deg=[30]", "torch_threads=1"]
 
 
 def sweep(name: str, jobs: int, work: Path, launcher: list[str], job: list[str],
@@ -74,13 +74,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--jobs", type=int, default=8)
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--experiments", type=int, default=10,
-                        help="open-ended experiments per job: sets a job's length (10: about "
-                             "10 s, against about 1 s of a job's start-up in a worker)")
+    parser.add_argument("--categories", type=int, default=18,
+                        help="categories of each job's dataset: sets a job's length (rendering "
+                             "dominates; 18: about 8 s of work, 6: about 3 s, against about 3 s "
+                             "of a process's start-up and 1 s of a job's in a worker)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
 
-    job = [*JOB, f"experiments={args.experiments}"]
+    job = [*JOB, f"dataset.categories={args.categories}"]
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="mvlab-bench-sweep-") as tmp:
         work = Path(tmp)
