@@ -36,8 +36,10 @@ from mvlab.views import CloudError, ProjectionSettings
 from mvlab.views.projection import ViewBatch
 from mvlab.views.scene import scene_topdown_view
 
-SCENE_LABELS_VERSION = 1
-"""Bumped whenever the re-projection changes what a scene-view shard records."""
+SCENE_LABELS_VERSION = 2
+"""Bumped whenever the re-projection changes what a scene-view shard records (2: scenes are
+rebuilt with objects where they were, ``World.load_object``; version 1 views showed library
+objects displaced by their inertial origin's offset, about 3 cm)."""
 
 SETUP = "scene_topdown"
 """The view setup name of a scene view (view key ``<object_id>:scene``)."""
