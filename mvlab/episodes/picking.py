@@ -300,8 +300,9 @@ class SceneGraspMethod(NetworkGraspMethod):
 class AntipodalMethod:
     """Analytic antipodal grasps on the object cloud (no learning), tried best first with the
     same opening rule and feasibility check as the network methods; max_tries caps how many
-    (None: every candidate, as GPD / Dex-Net rank all theirs: on isolated YCB, 3 placements
-    per object, 20 tries left 11 of 59 attempts without a feasible grasp, all of them 5 of 55)."""
+    (None: every candidate, as GPD / Dex-Net rank all theirs; on isolated YCB, 3 placements
+    per object, 20 tries left 11 of 59 attempts without a feasible grasp, every candidate 5 of
+    55); sampler: ``antipodal_grasps`` (top-down) or ``antipodal_3d_grasps``."""
 
     name: str = "antipodal"
     settings: AntipodalSettings = field(default_factory=AntipodalSettings)

@@ -85,6 +85,29 @@ def silhouette(points: np.ndarray, cell_m: float) -> tuple[np.ndarray, np.ndarra
     return occupied, top, origin + cell_m / 2
 
 
+def best_partner(where: np.ndarray, normals: np.ndarray, i: int, stroke_m: float,
+                 s: AntipodalSettings) -> tuple[int, float, np.ndarray, float] | None:
+    """The best antipodal partner of contact i among contacts ``where`` (N, D) metres with
+    outward unit ``normals`` (N, D): its index, score (friction-cone alignment and width
+    against the stroke), the unit closing direction i -> j and the width (metres); None when
+    no contact lies in both friction cones within (2 cells, max_width_fraction x stroke]."""
+    d = where - where[i]
+    width = np.linalg.norm(d, axis=1)
+    direction = d / np.where(width > 0, width, 1.0)[:, None]
+    align_i = -(direction @ normals[i])
+    align_j = np.einsum("ij,ij->i", direction, normals)
+    cos_cone = np.cos(np.arctan(s.friction))
+    ok = ((width > 2 * s.cell_m) & (width <= s.max_width_fraction * stroke_m)
+          & (align_i >= cos_cone) & (align_j >= cos_cone))
+    if not np.any(ok):
+        return None
+    score = np.where(ok, s.alignment_weight * (np.minimum(align_i, align_j) - cos_cone)
+                     / (1 - cos_cone) + (1 - s.alignment_weight) * (1 - width / stroke_m),
+                     -np.inf)
+    j = int(np.argmax(score))
+    return j, float(score[j]), direction[j], float(width[j])
+
+
 def antipodal_grasps(points: np.ndarray, stroke_m: float, floor_z: float, fingertip_m: float,
                      rng: np.random.Generator,
                      settings: AntipodalSettings | None = None) -> list[AntipodalGrasp]:
@@ -109,25 +132,14 @@ def antipodal_grasps(points: np.ndarray, stroke_m: float, floor_z: float, finger
     keep = norm > 1e-9
     rows, cols, normals = rows[keep], cols[keep], normals[keep] / norm[keep, None]
     where = origin + s.cell_m * np.stack([rows, cols], axis=1)
-    cos_cone = np.cos(np.arctan(s.friction))
-    max_width = s.max_width_fraction * stroke_m
     chosen = rng.choice(len(where), size=min(s.contacts, len(where)), replace=False)
     grasps: list[AntipodalGrasp] = []
     for i in chosen:
-        d = where - where[i]
-        width = np.linalg.norm(d, axis=1)
-        ok = (width > 2 * s.cell_m) & (width <= max_width)
-        direction = d / np.where(width > 0, width, 1.0)[:, None]
-        align_i = -(direction @ normals[i])
-        align_j = np.einsum("ij,ij->i", direction, normals)
-        ok &= (align_i >= cos_cone) & (align_j >= cos_cone)
-        if not np.any(ok):
+        partner = best_partner(where, normals, int(i), stroke_m, s)
+        if partner is None:
             continue
-        alignment = np.minimum(align_i, align_j)
-        score = np.where(ok, s.alignment_weight * (alignment - cos_cone) / (1 - cos_cone)
-                         + (1 - s.alignment_weight) * (1 - width / stroke_m), -np.inf)
-        j = int(np.argmax(score))
-        grasp = _grasp(where[i], where[j], float(score[j]), occupied, top, origin, pts,
+        j, score, _, _ = partner
+        grasp = _grasp(where[i], where[j], score, occupied, top, origin, pts,
                        floor_z, fingertip_m, s)
         if grasp is not None:
             grasps.append(grasp)
@@ -181,26 +193,14 @@ def antipodal_3d_grasps(points: np.ndarray, stroke_m: float, floor_z: float, fin
     if len(pts) < 3:
         return []
     normals = estimate_normals(pts)
-    cos_cone = np.cos(np.arctan(s.friction))
-    max_width = s.max_width_fraction * stroke_m
     down = np.array([0.0, 0.0, -1.0])
     chosen = rng.choice(len(pts), size=min(s.contacts, len(pts)), replace=False)
     grasps: list[AntipodalGrasp] = []
     for i in chosen:
-        d = pts - pts[i]
-        width = np.linalg.norm(d, axis=1)
-        direction = d / np.where(width > 0, width, 1.0)[:, None]
-        align_i = -(direction @ normals[i])
-        align_j = np.einsum("ij,ij->i", direction, normals)
-        ok = ((width > 2 * s.cell_m) & (width <= max_width) & (align_i >= cos_cone)
-              & (align_j >= cos_cone))
-        if not np.any(ok):
+        partner = best_partner(pts, normals, int(i), stroke_m, s)
+        if partner is None:
             continue
-        score = np.where(ok, s.alignment_weight * (np.minimum(align_i, align_j) - cos_cone)
-                         / (1 - cos_cone) + (1 - s.alignment_weight) * (1 - width / stroke_m),
-                         -np.inf)
-        j = int(np.argmax(score))
-        closing = direction[j]
+        j, score, closing, width = partner
         approach = down - (down @ closing) * closing
         if np.linalg.norm(approach) < 0.1:  # a vertical closing line: no approach from above
             continue
@@ -208,8 +208,7 @@ def antipodal_3d_grasps(points: np.ndarray, stroke_m: float, floor_z: float, fin
         centre = (pts[i] + pts[j]) / 2
         if centre[2] + fingertip_m * approach[2] < floor_z + s.floor_clearance_m:
             continue
-        grasps.append(AntipodalGrasp(centre, closing, float(width[j]),
-                                     float(np.clip(score[j], 0.0, 1.0)),
+        grasps.append(AntipodalGrasp(centre, closing, width, float(np.clip(score, 0.0, 1.0)),
                                      np.stack([pts[i], pts[j]]), approach))
     grasps.sort(key=lambda g: -g.quality)
     return grasps
