@@ -108,6 +108,16 @@ def best_partner(where: np.ndarray, normals: np.ndarray, i: int, stroke_m: float
     return j, float(score[j]), direction[j], float(width[j])
 
 
+def sampled_pairs(where: np.ndarray, normals: np.ndarray, stroke_m: float,
+                  rng: np.random.Generator, s: AntipodalSettings):
+    """For ``s.contacts`` contacts drawn from ``where`` without replacement, each one's
+    ``best_partner``: yields (i, j, score, closing direction, width) where a partner exists."""
+    for i in rng.choice(len(where), size=min(s.contacts, len(where)), replace=False):
+        partner = best_partner(where, normals, int(i), stroke_m, s)
+        if partner is not None:
+            yield (int(i), *partner)
+
+
 def antipodal_grasps(points: np.ndarray, stroke_m: float, floor_z: float, fingertip_m: float,
                      rng: np.random.Generator,
                      settings: AntipodalSettings | None = None) -> list[AntipodalGrasp]:
@@ -132,13 +142,8 @@ def antipodal_grasps(points: np.ndarray, stroke_m: float, floor_z: float, finger
     keep = norm > 1e-9
     rows, cols, normals = rows[keep], cols[keep], normals[keep] / norm[keep, None]
     where = origin + s.cell_m * np.stack([rows, cols], axis=1)
-    chosen = rng.choice(len(where), size=min(s.contacts, len(where)), replace=False)
     grasps: list[AntipodalGrasp] = []
-    for i in chosen:
-        partner = best_partner(where, normals, int(i), stroke_m, s)
-        if partner is None:
-            continue
-        j, score, _, _ = partner
+    for i, j, score, _, _ in sampled_pairs(where, normals, stroke_m, rng, s):
         grasp = _grasp(where[i], where[j], score, occupied, top, origin, pts,
                        floor_z, fingertip_m, s)
         if grasp is not None:
@@ -194,13 +199,8 @@ def antipodal_3d_grasps(points: np.ndarray, stroke_m: float, floor_z: float, fin
         return []
     normals = estimate_normals(pts)
     down = np.array([0.0, 0.0, -1.0])
-    chosen = rng.choice(len(pts), size=min(s.contacts, len(pts)), replace=False)
     grasps: list[AntipodalGrasp] = []
-    for i in chosen:
-        partner = best_partner(pts, normals, int(i), stroke_m, s)
-        if partner is None:
-            continue
-        j, score, closing, width = partner
+    for i, j, score, closing, width in sampled_pairs(pts, normals, stroke_m, rng, s):
         approach = down - (down @ closing) * closing
         if np.linalg.norm(approach) < 0.1:  # a vertical closing line: no approach from above
             continue
