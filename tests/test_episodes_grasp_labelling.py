@@ -125,8 +125,11 @@ def test_labelling_on_a_library_mesh_yields_verified_positives(tmp_path):
 
 
 def write_shard(path: Path, views: dict[str, int],
-                attempts: list[tuple[str, int, str, float]]) -> None:
-    """A hand-made shard: views (key -> log_time), attempts (key, log_time, outcome, score)."""
+                attempts: list[tuple[str, int, str, float]],
+                orientations: dict[str, list[float]] | None = None) -> None:
+    """A hand-made shard: views (key -> log_time), attempts (key, log_time, outcome, score),
+    each view's grasp orientation ([x, y, z, w]; default: the identity, approaching upwards)."""
+    orientations = orientations or {}
     with Recorder(path, task="grasp_data", seed=0, config_yaml="{}") as rec:
         for key, t in views.items():
             rec.log_depth(np.full((8, 8), 0.5, np.float32), t, topic=GRASP_VIEW_TOPIC,
@@ -135,7 +138,8 @@ def write_shard(path: Path, views: dict[str, int],
             rec.log_event("GraspAttempt", {
                 "episode": 0, "attempt": i, "object_id": "0:a", "category": None,
                 "method": "analytic", "view": {"setup": "orthographic", "index": 0, "key": key},
-                "pose": {"position": [0, 0, 1], "orientation": [0, 0, 0, 1]}, "width_m": 0.03,
+                "pose": {"position": [0, 0, 1],
+                         "orientation": orientations.get(key, [0, 0, 0, 1])}, "width_m": 0.03,
                 "quality": score, "outcome": outcome, "reason": None, "u": 3.0, "v": 4.0,
                 "angle_rad": 0.5, "width_px": 4.0, "jaw_px": 3.0, "pixel_size_m": 0.007,
                 "stroke_m": 0.14}, t)
@@ -158,6 +162,17 @@ def test_dataset_joins_views_and_keeps_positives(tmp_path):
     assert strict.keys == ("v0",) and strict.positives == 1
     assert len(read_grasp_dataset(shard_paths(tmp_path), min_positives=0,
                                   min_score=0.1).samples) == 2
+
+
+def test_dataset_keeps_only_views_approaching_from_above_a_limit(tmp_path):
+    down = [1.0, 0.0, 0.0, 0.0]  # half a turn about x: the approach +Z points down
+    write_shard(tmp_path / "shard-00000.mcap", {"v0": 10, "v1": 20},
+                [("v0", 10, "success", 0.8), ("v1", 20, "success", 0.8)], {"v0": down})
+    every = read_grasp_dataset(shard_paths(tmp_path))
+    assert every.keys == ("v0", "v1") and every.approach_up == pytest.approx((-1.0, 1.0))
+    downward = read_grasp_dataset(shard_paths(tmp_path), max_approach_up=-0.5)
+    assert downward.keys == ("v0",) and downward.approach_up == pytest.approx((-1.0,))
+    assert downward.positives == 1
 
 
 def test_dataset_refuses_attempts_without_their_view(tmp_path):

@@ -19,8 +19,9 @@ class _Plain:
     value = 3
 
 
-def test_round_trip_restores_weights_config_and_metrics(tmp_path: Path) -> None:
-    config = GraspNetConfig(max_width_px=30.0)
+@pytest.mark.parametrize("angle_bins", [0, 8])
+def test_round_trip_restores_weights_config_and_metrics(tmp_path: Path, angle_bins: int) -> None:
+    config = GraspNetConfig(max_width_px=30.0, angle_bins=angle_bins)
     model = build_grasp_net(config, seed=4)
     with torch.no_grad():  # move batch-norm statistics off their defaults
         model.train()(torch.rand(4, 1, 32, 32))

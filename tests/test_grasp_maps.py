@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mvlab.grasp.decode import DecodeSettings, decode_grasps, grasps_to_world
-from mvlab.grasp.maps import GraspMaps, draw_grasp_maps
+from mvlab.grasp.maps import GraspMaps, angle_bin, draw_binned_maps, draw_grasp_maps
 from mvlab.grasp.metrics import angle_difference
 from mvlab.grasp.representation import Grasp2D
 
@@ -91,3 +91,27 @@ def test_decoded_grasps_lift_to_world_in_order() -> None:
     world = grasps_to_world(grasps, depth, np.eye(4), 0.004)
     assert world[0].is_valid and world[0].position[2] == pytest.approx(0.6)
     assert not world[1].is_valid  # nearest surface 8 cm away, beyond Delta = 2.5 cm
+
+
+def test_angles_fall_in_the_nearest_bin_modulo_a_half_turn() -> None:
+    # 8 bins centred on -90, -67.5, ..., 67.5 degrees
+    assert angle_bin(-np.pi / 2, 8) == 0 and angle_bin(0.0, 8) == 4
+    assert angle_bin(np.pi / 2 - 0.01, 8) == 0  # nearer -90 than 67.5 degrees, modulo pi
+    assert angle_bin(np.deg2rad(-60.0), 8) == 1 and angle_bin(np.deg2rad(-50.0), 8) == 2
+    assert angle_bin(np.pi, 8) == 4
+
+
+def test_binned_maps_keep_two_angles_at_one_pixel() -> None:
+    # both sides of a square: the cos / sin maps keep one angle, the bins keep both
+    across = [Grasp2D(16.0, 16.0, 0.0, 10.0, quality=0.9), Grasp2D(16.0, 16.0, -np.pi / 2, 14.0,
+                                                                   quality=0.8)]
+    stacked = draw_binned_maps(across, (32, 32), 20.0, bins=4)
+    assert stacked.shape == (8, 32, 32)
+    quality, width = stacked[:4], stacked[4:]
+    assert quality[2, 16, 16] == 1.0 and quality[0, 16, 16] == 1.0
+    assert quality[1].max() == 0 and quality[3].max() == 0
+    assert width[2, 16, 16] == pytest.approx(0.5) and width[0, 16, 16] == pytest.approx(0.7)
+    plain = draw_grasp_maps(across, (32, 32), 20.0)
+    assert plain.cos2[16, 16] == pytest.approx(1.0)  # the better one only
+    with pytest.raises(ValueError, match="bins"):
+        draw_binned_maps(across, (32, 32), 20.0, bins=0)

@@ -7,7 +7,7 @@ import torch
 from mvlab.grasp.maps import draw_grasp_maps
 from mvlab.grasp.samples import synthetic_blob_samples
 from mvlab.grasp.training import grasp_loss
-from mvlab.models.grasp_net import GraspNet, GraspNetConfig, build_grasp_net
+from mvlab.models.grasp_net import GraspNet, GraspNetConfig, bin_angles, build_grasp_net
 
 torch.set_num_threads(2)
 
@@ -19,7 +19,8 @@ def test_output_and_bottleneck_shapes(height: int, width: int) -> None:
     with torch.no_grad():
         out = model(x)
         code = model.encode(x)
-    for tensor in out:
+    assert out.bin_quality is None and out.bin_width is None
+    for tensor in out[:5]:
         assert tensor.shape == (2, 1, height, width)
     assert out.maps().shape == (2, 4, height, width)
     assert code.shape == (2, model.representation_size(height, width))
@@ -105,3 +106,21 @@ def test_skip_connections_feed_fine_encoder_features_into_the_decoder() -> None:
     assert deconvs[5].weight.shape[0] == 16
     assert GraspNetConfig.from_dict(GraspNetConfig().to_dict() | {"skip_connections": True}) \
         == config
+
+
+def test_angle_bins_collapse_to_the_best_bins_quality_angle_and_width() -> None:
+    model = build_grasp_net(GraspNetConfig(angle_bins=8), seed=0).eval()
+    assert model.decoder[-1].out_channels == 17
+    with torch.no_grad():
+        out = model(torch.rand(2, 1, 32, 32))
+    assert out.bin_quality.shape == out.bin_width.shape == (2, 8, 32, 32)
+    assert out.maps().shape == (2, 4, 32, 32)
+    best = out.bin_quality.argmax(dim=1, keepdim=True)
+    torch.testing.assert_close(out.quality, out.bin_quality.max(dim=1, keepdim=True).values)
+    angle = bin_angles(8)[best]
+    torch.testing.assert_close(out.cos2, torch.cos(2 * angle))
+    torch.testing.assert_close(out.sin2, torch.sin(2 * angle))
+    torch.testing.assert_close(out.width, out.bin_width.gather(1, best))
+    assert build_grasp_net(seed=0)(torch.rand(1, 1, 32, 32)).bin_quality is None
+    with pytest.raises(ValueError, match="angle_bins"):
+        GraspNetConfig(angle_bins=-1)

@@ -7,7 +7,7 @@ import torch
 from torch.optim.optimizer import register_optimizer_step_pre_hook
 
 from mvlab.grasp.inference import predict_grasp_maps, predict_grasps
-from mvlab.grasp.maps import draw_grasp_maps
+from mvlab.grasp.maps import draw_binned_maps, draw_grasp_maps
 from mvlab.grasp.representation import Grasp2D
 from mvlab.grasp.samples import GraspSample, synthetic_blob_samples
 from mvlab.grasp.training import (
@@ -121,6 +121,33 @@ def test_width_and_angle_errors_off_the_positive_pixels_change_nothing() -> None
     assert grasp_loss(_output(on_grasp), torch.from_numpy(targets), depth, 0.0).item() > 1e-3
 
 
+def _binned_output(targets: np.ndarray) -> GraspNetOutput:
+    """An angle-binned network output whose bin maps are the given (N, 2K, H, W)."""
+    t = torch.from_numpy(targets.astype(np.float32))
+    bins = t.shape[1] // 2
+    zero = torch.zeros_like(t[:, :1])
+    return GraspNetOutput(zero, zero, zero, zero, zero, t[:, :bins], t[:, bins:])
+
+
+def test_binned_width_errors_off_the_positive_bins_change_nothing() -> None:
+    targets = draw_binned_maps([Grasp2D(16.0, 16.0, 0.0, 12.0)], (32, 32), 24.0, 4)[None]
+    depth = torch.zeros(1, 1, 32, 32)
+    exact = grasp_loss(_binned_output(targets), torch.from_numpy(targets), depth, 0.0).item()
+    assert exact == pytest.approx(0.0, abs=1e-7)
+    other_bin = targets.copy()
+    other_bin[0, 4 + 1, 16, 16] = 0.9  # a width in bin 1, where no positive is: not trained
+    assert grasp_loss(_binned_output(other_bin), torch.from_numpy(targets), depth,
+                      0.0).item() == pytest.approx(exact, abs=1e-7)
+    on_grasp = targets.copy()
+    on_grasp[0, 4 + 2, 16, 16] = 0.9  # bin 2 holds the grasp (angle 0): penalised
+    assert grasp_loss(_binned_output(on_grasp), torch.from_numpy(targets), depth, 0.0).item() \
+        > 1e-3
+    wrong_bin = targets.copy()
+    wrong_bin[0, 1, 16, 16] = 1.0  # quality in a bin without a positive: penalised
+    assert grasp_loss(_binned_output(wrong_bin), torch.from_numpy(targets), depth, 0.0).item() \
+        > 1e-4
+
+
 def _box_views(count: int, rng: np.random.Generator) -> list[GraspSample]:
     """32 x 32 top views of boxes (8-12 px wide, 16-22 px long, any orientation), each with
     positives across the short side along the centre line."""
@@ -140,10 +167,11 @@ def _box_views(count: int, rng: np.random.Generator) -> list[GraspSample]:
     return samples
 
 
-def test_training_fits_an_easy_box_set_on_held_in_views() -> None:
+@pytest.mark.parametrize("angle_bins, epochs", [(0, 40), (8, 80)])
+def test_training_fits_an_easy_box_set_on_held_in_views(angle_bins: int, epochs: int) -> None:
     samples = _box_views(48, np.random.default_rng(0))
-    model = build_grasp_net(GraspNetConfig(max_width_px=24.0), seed=0)
-    settings = TrainingSettings(epochs=40, seed=0, progress=False, augment=None,
+    model = build_grasp_net(GraspNetConfig(max_width_px=24.0, angle_bins=angle_bins), seed=0)
+    settings = TrainingSettings(epochs=epochs, seed=0, progress=False, augment=None,
                                 reconstruction_weight=0.0, learning_rate=3e-3)
     before = validate(model, samples, settings)[1]
     metrics = train_grasp_net(model, samples, settings)

@@ -134,7 +134,8 @@ class ShardWriter:
 class GraspDataset:
     """Training samples of a recorded grasp dataset and what they were read from.
 
-    keys: each sample's view key; executed / executed_successes: verified attempts read and their
+    keys: each sample's view key; approach_up: the world z of each sample's approach direction
+    (the view camera's +Z, read from its attempts' poses; -1 is straight down); executed / executed_successes: verified attempts read and their
     successes; precision: success rate of the executed attempts scoring >= min_score (None
     without any); unexecuted_used: whether unexecuted candidates became positives; positives:
     rectangles kept; negatives: executed failures; jaw_px: rectangle size across the closing
@@ -143,6 +144,7 @@ class GraspDataset:
 
     samples: tuple[GraspSample, ...]
     keys: tuple[str, ...]
+    approach_up: tuple[float, ...]
     executed: int
     executed_successes: int
     precision: float | None
@@ -160,8 +162,11 @@ class GraspDataset:
 
 
 def read_grasp_dataset(paths: Sequence[str | Path], min_positives: int = 1,
-                       min_score: float = 0.5, min_precision: float = 0.9) -> GraspDataset:
-    """Views with at least ``min_positives`` positive rectangles from shard recordings, in order.
+                       min_score: float = 0.5, min_precision: float = 0.9,
+                       max_approach_up: float | None = None) -> GraspDataset:
+    """Views with at least ``min_positives`` positive rectangles from shard recordings, in order;
+    with ``max_approach_up``, only views whose approach has a world z at most that (-1: straight
+    down; the grasp method then uses views of the same range).
 
     Every attempt must name a view logged at its own log_time in the same shard; the recorded
     jaw size, pixel size and stroke must agree over the dataset.
@@ -182,9 +187,11 @@ def read_grasp_dataset(paths: Sequence[str | Path], min_positives: int = 1,
     use_unexecuted = precision is not None and precision >= min_precision
     samples: list[GraspSample] = []
     keys: list[str] = []
+    approach: list[float] = []
     positives = negatives = 0
     for views, events, _ in shards:
         grasps: dict[str, list[Grasp2D]] = {}
+        up = {e["view"]["key"]: _approach_up(e["pose"]["orientation"]) for e in events}
         for event in events:
             outcome = event["outcome"]
             negatives += outcome == "failure"
@@ -196,18 +203,27 @@ def read_grasp_dataset(paths: Sequence[str | Path], min_positives: int = 1,
                     width=float(event["width_px"]), quality=float(event["quality"])))
         for key, depth in views.items():
             good = grasps.get(key, [])
+            if max_approach_up is not None and up.get(key, np.inf) > max_approach_up:
+                continue
             if len(good) >= min_positives:
                 samples.append(GraspSample(depth, tuple(good)))
                 keys.append(key)
+                approach.append(up[key])
                 positives += len(good)
     if not samples:
         raise ValueError(f"grasp dataset ({len(paths)} shards, {len(executed)} executed attempts)"
                          f" has no view with at least {min_positives} positive grasps")
     return GraspDataset(
-        tuple(samples), tuple(keys), len(executed), sum(ok for _, ok in executed), precision,
+        tuple(samples), tuple(keys), tuple(approach), len(executed), sum(ok for _, ok in executed), precision,
         use_unexecuted, positives, negatives, *(constants[n].pop() for n in
                                                 ("jaw_px", "pixel_size_m", "stroke_m")),
         tuple(map(Path, paths)))
+
+
+def _approach_up(quaternion: Sequence[float]) -> float:
+    """World z of the approach (+Z of a grasp frame given as an [x, y, z, w] quaternion)."""
+    x, y, z, w = (float(q) for q in quaternion)
+    return 1.0 - 2.0 * (x * x + y * y) / (x * x + y * y + z * z + w * w)
 
 
 def shard_episodes(path: str | Path) -> list[tuple[int, dict, list[dict]]]:

@@ -7,6 +7,8 @@ its angle (continuous under phi -> phi + pi) and its width divided by ``max_widt
 rectangles overlap, the one of highest ``quality`` wins (they are drawn in ascending quality,
 ties in the given order), so a pixel's angle and width are those of its best label. Pixels with
 quality 0 carry no angle or width target: training masks those losses to the positive pixels.
+An angle-binned network (``GraspNetConfig.angle_bins``) gets a quality and a width map per bin
+instead (``draw_binned_maps``).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mvlab.grasp.representation import Grasp2D
+from mvlab.grasp.representation import Grasp2D, wrap_grasp_angle
 
 CENTRE_FRACTION = 1.0 / 3.0
 """Fraction of a rectangle's length (along the closing direction) marked as graspable."""
@@ -98,3 +100,32 @@ def draw_grasp_maps(
         sin2[mask] = np.sin(2.0 * grasp.angle)
         width_map[mask] = min(grasp.width / max_width_px, 1.0)
     return GraspMaps(quality, cos2, sin2, width_map)
+
+
+def angle_bin(angle: float, bins: int) -> int:
+    """Index of the closing-angle bin (of ``bins`` over [-pi/2, pi/2), bin k centred on
+    -pi/2 + k pi / bins) nearest to ``angle`` radians, modulo pi."""
+    return int(np.round((wrap_grasp_angle(angle) + np.pi / 2) * bins / np.pi)) % bins
+
+
+def draw_binned_maps(
+    grasps: Sequence[Grasp2D],
+    shape: tuple[int, int],
+    max_width_px: float,
+    bins: int,
+    jaw_px: float | None = None,
+    quality_floor: float | None = None,
+    spot_px: float | None = None,
+) -> np.ndarray:
+    """Targets (2 bins, H, W) of an angle-binned network: the quality maps of each bin, then
+    their width maps, each bin drawn (``draw_grasp_maps``) from the positives whose angle falls
+    in it, so a pixel may hold positives of several angles."""
+    if bins < 1:
+        raise ValueError(f"bins must be >= 1, got {bins}")
+    by_bin: list[list[Grasp2D]] = [[] for _ in range(bins)]
+    for grasp in grasps:
+        if np.isfinite(grasp.angle):
+            by_bin[angle_bin(grasp.angle, bins)].append(grasp)
+    drawn = [draw_grasp_maps(group, shape, max_width_px, jaw_px, quality_floor=quality_floor,
+                             spot_px=spot_px) for group in by_bin]
+    return np.stack([m.quality for m in drawn] + [m.width for m in drawn]).astype(np.float32)

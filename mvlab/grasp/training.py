@@ -3,7 +3,9 @@
 Loss: Huber (delta 1) on the quality map over every pixel, plus Huber on cos 2phi, sin 2phi and
 width averaged over the positive pixels only (quality target > 0: elsewhere there is no angle or
 width to learn, and a zero target there would pull the widths to 0), plus
-``reconstruction_weight`` times Huber on the reconstructed depth; Adam, learning rate 1e-3,
+``reconstruction_weight`` times Huber on the reconstructed depth. An angle-binned network
+(``GraspNetConfig.angle_bins``) has a quality and a width map per closing-angle bin instead: the
+quality loss summed over the bins, the width loss over the positive (pixel, bin) pairs. Adam, learning rate 1e-3,
 batch 16 by default. The train / validation (/ test) split keeps each object's views on one side
 (``split_indices``); it, the shuffling, the augmentation and torch's initial state all follow
 from one seed. Validation reports the loss and two top-1
@@ -24,7 +26,7 @@ from torch.nn import functional as F
 
 from mvlab.grasp.augment import AugmentSettings, random_augmentation
 from mvlab.grasp.decode import DecodeSettings, decode_grasps
-from mvlab.grasp.maps import GraspMaps, draw_grasp_maps
+from mvlab.grasp.maps import GraspMaps, draw_binned_maps, draw_grasp_maps
 from mvlab.grasp.metrics import success_rate
 from mvlab.grasp.representation import Grasp2D
 from mvlab.grasp.samples import GraspSample
@@ -106,18 +108,35 @@ def grasp_loss(
     reconstruction_weight: float,
 ) -> torch.Tensor:
     """Quality loss over all pixels + angle and width losses over positive pixels (targets
-    (N, 4, H, W), see the module docstring) + the weighted reconstruction term."""
-    maps = output.maps()
-    positive = (target_maps[:, 0] > 0).to(maps.dtype)
-    count = positive.sum().clamp(min=1.0)
-    map_loss = F.huber_loss(maps[:, 0], target_maps[:, 0], delta=HUBER_DELTA)
-    for i in (1, 2, 3):
-        error = F.huber_loss(maps[:, i], target_maps[:, i], delta=HUBER_DELTA, reduction="none")
-        map_loss = map_loss + (error * positive).sum() / count
+    (N, 4, H, W); with angle bins (N, 2K, H, W) as ``draw_binned_maps`` stacks them: see the
+    module docstring) + the weighted reconstruction term."""
+    if output.bin_quality is not None:
+        map_loss = _binned_map_loss(output, target_maps)
+    else:
+        maps = output.maps()
+        positive = (target_maps[:, 0] > 0).to(maps.dtype)
+        count = positive.sum().clamp(min=1.0)
+        map_loss = F.huber_loss(maps[:, 0], target_maps[:, 0], delta=HUBER_DELTA)
+        for i in (1, 2, 3):
+            error = F.huber_loss(maps[:, i], target_maps[:, i], delta=HUBER_DELTA,
+                                 reduction="none")
+            map_loss = map_loss + (error * positive).sum() / count
     if reconstruction_weight == 0:
         return map_loss
     recon = F.huber_loss(output.reconstruction, target_depth, delta=HUBER_DELTA)
     return map_loss + reconstruction_weight * recon
+
+
+def _binned_map_loss(output: GraspNetOutput, target_maps: torch.Tensor) -> torch.Tensor:
+    """Quality loss summed over the bins (averaged over pixels) + width loss over the positive
+    (pixel, bin) pairs."""
+    bins = output.bin_quality.shape[1]
+    target_quality, target_width = target_maps[:, :bins], target_maps[:, bins:]
+    quality = F.huber_loss(output.bin_quality, target_quality, delta=HUBER_DELTA,
+                           reduction="none").sum(dim=1).mean()
+    positive = (target_quality > 0).to(target_maps.dtype)
+    width = F.huber_loss(output.bin_width, target_width, delta=HUBER_DELTA, reduction="none")
+    return quality + (width * positive).sum() / positive.sum().clamp(min=1.0)
 
 
 def _batch_tensors(
@@ -125,17 +144,17 @@ def _batch_tensors(
     grasp_sets: Sequence[Sequence[Grasp2D]],
     max_width_px: float,
     settings: TrainingSettings,
+    bins: int = 0,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Depth (N, 1, H, W) and target maps (N, 4, H, W) tensors of a batch."""
+    """Depth (N, 1, H, W) and target maps (N, 4, H, W) tensors of a batch ((N, 2 bins, H, W)
+    for an angle-binned network)."""
     depth = torch.from_numpy(np.stack(views).astype(np.float32)[:, None])
-    maps = np.stack(
-        [
-            draw_grasp_maps(grasps, view.shape, max_width_px, settings.jaw_px,
-                            quality_floor=settings.quality_floor,
-                            spot_px=settings.spot_px).stack()
-            for view, grasps in zip(views, grasp_sets, strict=True)
-        ]
-    )
+    draw = {"jaw_px": settings.jaw_px, "quality_floor": settings.quality_floor,
+            "spot_px": settings.spot_px}
+    maps = np.stack([
+        draw_binned_maps(grasps, view.shape, max_width_px, bins, **draw) if bins
+        else draw_grasp_maps(grasps, view.shape, max_width_px, **draw).stack()
+        for view, grasps in zip(views, grasp_sets, strict=True)])
     return depth, torch.from_numpy(maps)
 
 
@@ -145,7 +164,8 @@ def validate(
     """Loss and top-1 success rates (jaw = width / 2, and the strict fixed jaw) of ``samples``."""
     max_width = model.config.max_width_px
     truths = [s.grasps for s in samples]
-    depth, targets = _batch_tensors([s.depth for s in samples], truths, max_width, settings)
+    depth, targets = _batch_tensors([s.depth for s in samples], truths, max_width, settings,
+                                    model.config.angle_bins)
     model.eval()
     loss_sum = 0.0
     maps: list[GraspMaps] = []
@@ -210,6 +230,7 @@ def train_grasp_net(
                 [p[1] for p in pairs],
                 model.config.max_width_px,
                 settings,
+                model.config.angle_bins,
             )
             loss = grasp_loss(model(depth), targets, depth, settings.reconstruction_weight)
             optimiser.zero_grad()

@@ -7,6 +7,13 @@ reconstructed depth (sigmoid), Q (sigmoid), cos 2phi and sin 2phi (tanh), W (sig
 heads are channels of the last deconvolution and the decoder has exactly seven layers.
 The flattened output of the eighth convolution is the object's depth representation.
 
+``angle_bins`` K > 0 (off in the paper's network) replaces the Q, cos 2phi, sin 2phi and W heads
+by a Q and a W map per closing-angle bin (bin k centred on ``bin_angles(K)[k]``, as the labeller
+samples its candidate angles), 1 + 2K channels in all: a pixel where several closing angles hold
+(both sides of a box) then keeps each, where averaged cos / sin maps give an angle between them
+that holds for none. The output still offers the paper's four maps, collapsed from the bins:
+Q the best bin's quality, the angle its centre, W its width.
+
 ``skip_connections`` (off in the paper's network) feeds the encoder's feature map of a
 resolution into the first decoder layer working at that resolution (U-Net style, by
 concatenation; the bottleneck's own resolution excluded), so the maps are not limited to what
@@ -41,6 +48,7 @@ class GraspNetConfig:
     decoder_strides: tuple[int, ...] = (1, 1, 1, 2, 1, 2, 2)
     max_width_px: float = 40.0
     skip_connections: bool = False
+    angle_bins: int = 0
 
     def __post_init__(self) -> None:
         checks = [
@@ -55,10 +63,16 @@ class GraspNetConfig:
                 "encoder and decoder total strides must match",
             ),
             (self.max_width_px > 0, "max_width_px must be positive"),
+            (self.angle_bins >= 0, "angle_bins must be >= 0 (0: the paper's cos / sin heads)"),
         ]
         problems = [message for ok, message in checks if not ok]
         if problems:
             raise ValueError(f"GraspNetConfig: {'; '.join(problems)}")
+
+    @property
+    def output_channels(self) -> int:
+        """Channels of the last deconvolution: reconstruction plus the grasp heads."""
+        return OUTPUT_CHANNELS if self.angle_bins == 0 else 1 + 2 * self.angle_bins
 
     @property
     def total_stride(self) -> int:
@@ -95,14 +109,22 @@ class GraspNetConfig:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
 
 
+def bin_angles(bins: int) -> torch.Tensor:
+    """Centres (K,) radians of ``bins`` closing-angle bins over [-pi/2, pi/2)."""
+    return -math.pi / 2 + math.pi * torch.arange(bins, dtype=torch.float32) / bins
+
+
 class GraspNetOutput(NamedTuple):
-    """Network outputs, each (N, 1, H, W)."""
+    """Network outputs, each (N, 1, H, W); with angle bins also bin_quality and bin_width
+    (N, K, H, W), from which quality, cos2, sin2 and width are collapsed."""
 
     reconstruction: torch.Tensor
     quality: torch.Tensor
     cos2: torch.Tensor
     sin2: torch.Tensor
     width: torch.Tensor
+    bin_quality: torch.Tensor | None = None
+    bin_width: torch.Tensor | None = None
 
     def maps(self) -> torch.Tensor:
         """Grasp maps stacked as (N, 4, H, W) in the order Q, cos, sin, W."""
@@ -144,7 +166,7 @@ class GraspNet(nn.Module):
             c + (0 if src is None else cfg.encoder_channels[src])
             for c, src in zip((cfg.encoder_channels[-1], *cfg.decoder_channels), self._skips,
                               strict=True))
-        decoder_out = (*cfg.decoder_channels, OUTPUT_CHANNELS)
+        decoder_out = (*cfg.decoder_channels, cfg.output_channels)
         layers: list[nn.Module] = []
         for i, (c_in, c_out, s) in enumerate(
             zip(decoder_in, decoder_out, cfg.decoder_strides, strict=True)
@@ -153,6 +175,9 @@ class GraspNet(nn.Module):
             if i < DECODER_LAYERS - 1:
                 layers += [nn.BatchNorm2d(c_out), nn.ReLU(inplace=True)]
         self.decoder = nn.Sequential(*layers)
+        if cfg.angle_bins:  # bin qualities start near the background's 0 (a prior of 1 %)
+            with torch.no_grad():
+                layers[-1].bias[1 : 1 + cfg.angle_bins] = math.log(0.01 / 0.99)
         # decoder modules per layer (the deconvolution, then its batch norm and ReLU if any)
         self._decoder_layers: list[list[int]] = []
         for index, module in enumerate(self.decoder):
@@ -201,6 +226,16 @@ class GraspNet(nn.Module):
 
     def forward(self, x: torch.Tensor) -> GraspNetOutput:
         raw = self._decode(x)
+        bins = self.config.angle_bins
+        if bins:
+            bin_quality = torch.sigmoid(raw[:, 1 : 1 + bins])
+            bin_width = torch.sigmoid(raw[:, 1 + bins :])
+            quality, best = bin_quality.max(dim=1, keepdim=True)
+            angle = bin_angles(bins).to(raw.device)[best]
+            return GraspNetOutput(
+                reconstruction=torch.sigmoid(raw[:, 0:1]), quality=quality,
+                cos2=torch.cos(2 * angle), sin2=torch.sin(2 * angle),
+                width=bin_width.gather(1, best), bin_quality=bin_quality, bin_width=bin_width)
         return GraspNetOutput(
             reconstruction=torch.sigmoid(raw[:, 0:1]),
             quality=torch.sigmoid(raw[:, 1:2]),

@@ -275,6 +275,12 @@ class TrainGraspTask:
     spot_px: float | None = None
     # U-Net-style encoder features into the decoder (mvlab.models.grasp_net; the paper: off)
     skip_connections: bool = False
+    # views whose approach has a world z above this are left out (None: all; -1 is straight
+    # down): the grasp evaluation's task.max_approach_up should then match it
+    max_approach_up: float | None = None
+    # a quality and a width map per closing-angle bin (mvlab.models.grasp_net; 0: the paper's
+    # cos / sin angle maps)
+    angle_bins: int = 0
     jaw_px: float | None = None
     max_width_px: float | None = None
     output: str | None = None

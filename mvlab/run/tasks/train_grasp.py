@@ -54,12 +54,15 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     start = time.perf_counter()
     source = data_source(cfg, ctx)
     paths = shard_paths(source)
-    data = read_grasp_dataset(paths, task.min_positives, task.min_score, task.min_precision)
+    max_up = None if task.max_approach_up is None else float(task.max_approach_up)
+    data = read_grasp_dataset(paths, task.min_positives, task.min_score, task.min_precision,
+                              max_up)
     max_width_px = task.max_width_px or data.stroke_m / data.pixel_size_m
     jaw_px = data.jaw_px if task.jaw_px is None else float(task.jaw_px)
     torch.set_num_threads(int(cfg.torch_threads))
     model = build_grasp_net(GraspNetConfig(max_width_px=float(max_width_px),
-                                           skip_connections=bool(task.skip_connections)),
+                                           skip_connections=bool(task.skip_connections),
+                                           angle_bins=int(task.angle_bins)),
                             seed=ctx.seed)
     settings = TrainingSettings(
         epochs=task.epochs, batch_size=task.batch_size, learning_rate=task.learning_rate,
@@ -82,7 +85,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                "positive_grasps": data.positives, "positives_per_view": data.positives_per_view,
                "executed_attempts": data.executed, "executed_successes": data.executed_successes,
                "negatives": data.negatives, "score_precision": data.precision,
-               "unexecuted_used": data.unexecuted_used, "min_score": task.min_score}
+               "unexecuted_used": data.unexecuted_used, "min_score": task.min_score,
+               "max_approach_up": max_up}
     best = history["best_epoch"]
     metrics = {
         "val_success_rate": history["val_success_rate"][best],
@@ -104,7 +108,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                      "augment": bool(task.augment),
                      "min_positives": task.min_positives, "min_score": task.min_score,
                      "min_precision": task.min_precision,
-                     "quality_floor": task.quality_floor},
+                     "quality_floor": task.quality_floor, "max_approach_up": max_up},
         "data": {"source": str(source), "stroke_m": data.stroke_m},
     }
     checkpoint = save_checkpoint(ctx.run_dir / CHECKPOINT_NAME, model, config, metrics)
