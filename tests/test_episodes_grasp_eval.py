@@ -235,3 +235,50 @@ def test_network_attempts_record_their_grasp_view_and_q_map(box_root, tmp_path):
         # the recorded Q map is the network's on the recorded view (the pair rerun draws)
         [predicted], _ = predict_grasp_maps(net, views[t].value[None])
         np.testing.assert_allclose(maps[t].value, predicted.quality, atol=1e-6)
+
+
+def test_ours_tries_grasps_the_table_would_back_off_last(tmp_path):
+    from scipy.spatial.transform import Rotation
+
+    from mvlab.grasp.representation import Grasp2D, grasp_to_world, metric_depth_image
+    from mvlab.sim.urdf_set import urdf_object_set
+    from mvlab.views import grasp_views
+    from mvlab.views.frame import local_reference_frame
+
+    # the sphere setup's views are all tilted 22.5 degrees or more from the object's axes: low
+    # grasps on the box must back off from the table, some by more than the limit
+    (tmp_path / "box").mkdir()
+    write_box_urdf(tmp_path / "box" / "box.urdf", "box", (0.08, 0.05, 0.06))
+    objects = urdf_object_set(tmp_path)
+    net = load_checkpoint(Path(compose_config().grasp_checkpoint))[0]
+    settings = EvalSettings(scenario="isolated", rounds=6, attempts_per_placement=1,
+                            record_frames=False)
+    back_offs = {}
+    limit_m = 0.02
+    for limit in (limit_m, None):
+        method = make_method("ours", net=net, max_back_off_m=limit)
+        found = []
+
+        def pick(world, gripper, body, cloud, basket, rng, method=method, found=found):
+            decision = method.decide(world, gripper, body, cloud, rng)
+            if decision is not None:  # where the grasp sat before any back-off
+                frame = local_reference_frame(np.asarray(cloud.points, dtype=np.float64))
+                index = decision.view["index"]
+                batch = grasp_views(cloud.points, frame, method.rotations(frame.axes)[0])
+                depth_m = metric_depth_image(batch.depth[index],
+                                             lambda d: batch.camera_depth_m(index, d))
+                lifted = grasp_to_world(Grasp2D(**decision.image_grasp),
+                                        batch.cam_to_world[index], batch.pixel_size_m, depth_m)
+                approach = Rotation.from_quat(decision.orientation).as_matrix()[:, 2]
+                deep = lifted.position + method.execution.grasp_depth_m * approach
+                found.append(float(np.linalg.norm(decision.position - deep)))
+            return PickResult(decision, False, False, "nothing_grasped")
+
+        for r in range(settings.round_count(len(objects))):
+            run_round(pick, "ours", objects, settings, 0, r)
+        back_offs[limit] = found
+    limited, unlimited = np.array(back_offs[limit_m]), np.array(back_offs[None])
+    assert len(limited) == len(unlimited) == 6
+    assert np.all(limited <= unlimited + 1e-9)  # the same placements, never backed off further
+    # grasps within the limit come first where a view has one: more decisions stay within it
+    assert (limited <= limit_m).sum() > (unlimited <= limit_m).sum()

@@ -83,3 +83,16 @@ def test_clear_of_floor_raises_descending_grasps_only():
                            clearance_m=0.005)
     assert moved[0, 2] == pytest.approx(0.70 + 0.005 + geometry.fingertip_z_m)
     np.testing.assert_allclose(moved[1:], positions[1:])  # already clear / not descending
+
+
+def test_a_tilted_grasp_backs_off_only_as_far_as_its_opening_needs():
+    geometry = GripperGeometry()
+    tilted = Rotation.from_euler("y", 30, degrees=True).as_matrix() @ TOP_DOWN
+    position = np.array([[0.5, 0.0, 0.72]])
+    wide = clear_of_floor(position, tilted[None], geometry, 0.70, clearance_m=0.005)
+    narrow = clear_of_floor(position, tilted[None], geometry, 0.70, clearance_m=0.005,
+                            opening_m=0.06)
+    assert np.linalg.norm(narrow - position) < np.linalg.norm(wide - position) - 0.01
+    for moved, opening in ((wide, geometry.stroke_m), (narrow, 0.06)):
+        lowest = (moved[0, 2] + tilted[2] @ geometry.corners(opening).T).min()
+        assert lowest == pytest.approx(0.705)  # the opened gripper just clears the table

@@ -12,11 +12,12 @@ Methods (``make_method``):
   from whichever side faces free space (its approach not rising from below the table); views in
   order of falling viewpoint entropy; the grasp network on a view, its decoded grasps (top_k)
   lifted to the world as the training labels are (the nearest visible surface, then
-  ``GraspSettings.grasp_depth_m`` further along the approach, a descending grasp backed off
-  until the open gripper clears the table: ``mvlab.sim.gripper.clear_of_floor``), opened at
-  least as wide as the observed cloud needs (``clearing_width``), and tried in order of
-  quality until one is feasible (``mvlab.sim.feasibility``: observed points between the fingers,
-  the open gripper free); the next view only when none is.
+  ``GraspSettings.grasp_depth_m`` further along the approach), opened at least as wide as the
+  observed cloud needs (``clearing_width``), a descending grasp backed off until the gripper
+  at that opening clears the table (``mvlab.sim.gripper.clear_of_floor``), and tried in order
+  of quality until one is feasible (``mvlab.sim.feasibility``: observed points between the
+  fingers, the open gripper free); the next view only when none is. Grasps the table pushes
+  back by more than ``max_back_off_m`` wait until every view's others were tried.
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
 * ``ours_random``: the same on the setup's views in a random order (a random feasible view).
 * ``antipodal``: the analytic baseline of ``mvlab.grasp.antipodal`` (contact pairs on the
@@ -65,6 +66,8 @@ TOP_K = 20
 """Decoded grasps a network method tries per view: most of a view's peaks lie where the
 observed cloud has nothing between the fingers, so a longer list finds a feasible one more often."""
 FLIP = np.diag([1.0, -1.0, -1.0])  # a camera looking from the opposite side (right-handed)
+MAX_BACK_OFF_M = 0.02
+"""Default back-off (metres) beyond which a network method's grasp waits for a second pass."""
 
 
 @dataclass(frozen=True)
@@ -151,7 +154,16 @@ def make_picker(method: GraspMethod, settings: GraspSettings | None = None) -> P
 @dataclass
 class NetworkGraspMethod:
     """What every grasp-network method holds: the network, how views are projected and decoded,
-    the grasp motion its feasibility check assumes and the limit on the approach's world z."""
+    the grasp motion its feasibility check assumes, the limit on the approach's world z and on
+    the back-off from the table.
+
+    max_back_off_m: a grasp the table pushes back along its approach by more than this (metres;
+    ``clear_of_floor``) is tried only after every view's grasps within it (None: no limit). The
+    view shows the object alone, not the table, so the network cannot see that a tilted grasp
+    low on an object must back off; backed off, the pads close above the object (isolated YCB,
+    shipped network, 2 placements per object: 16 % success backed off by over 5 mm, 88 %
+    otherwise).
+    """
 
     name: str
     net: GraspNet
@@ -159,9 +171,17 @@ class NetworkGraspMethod:
     decode: DecodeSettings = field(default_factory=lambda: DecodeSettings(top_k=TOP_K))
     execution: GraspSettings = field(default_factory=GraspSettings)
     max_approach_up: float = MAX_APPROACH_UP
+    max_back_off_m: float | None = MAX_BACK_OFF_M
 
     def __post_init__(self) -> None:
+        if self.max_back_off_m is not None and not self.max_back_off_m >= 0:
+            raise ValueError(f"{self.name}: max_back_off_m must be None or >= 0 metres, "
+                             f"got {self.max_back_off_m}")
         self.net.eval()
+
+    def back_off_passes(self) -> tuple[float | None, ...]:
+        """The back-off limits of the passes over the views: within the limit first, then any."""
+        return (None,) if self.max_back_off_m is None else (self.max_back_off_m, None)
 
 
 @dataclass
@@ -209,21 +229,22 @@ class ViewGraspMethod(NetworkGraspMethod):
             order = rng.permutation(batch.view_count)
         else:
             order = rank_views(batch.depth)
-        for index in order.tolist():
-            found = first_feasible_grasp(self.net, self.decode, self.execution,
-                                         self.max_approach_up, world, gripper, body, batch,
-                                         index, cloud.points)
-            if found is not None:
-                key = f"{index}{'-flipped' if flipped[index] else ''}"
-                return _decision(*found, {"setup": setup_name, "index": int(index), "key": key},
-                                 batch.depth[index], start)
+        for limit in self.back_off_passes():
+            for index in order.tolist():
+                found = first_feasible_grasp(self.net, self.decode, self.execution,
+                                             self.max_approach_up, world, gripper, body, batch,
+                                             index, cloud.points, max_back_off_m=limit)
+                if found is not None:
+                    key = f"{index}{'-flipped' if flipped[index] else ''}"
+                    return _decision(*found, {"setup": setup_name, "index": int(index),
+                                              "key": key}, batch.depth[index], start)
         return None
 
 
 def first_feasible_grasp(net: GraspNet, decode: DecodeSettings, execution: GraspSettings,
                          max_approach_up: float, world: World, gripper: Gripper, body: int,
                          batch: ViewBatch, index: int, cloud: np.ndarray,
-                         keep: np.ndarray | None = None
+                         keep: np.ndarray | None = None, max_back_off_m: float | None = None
                          ) -> tuple[Grasp2D, np.ndarray, Grasp6D, np.ndarray] | None:
     """The network's decoded grasps of view ``index`` lifted to the world (nearest visible
     surface, ``execution.grasp_depth_m`` further along the approach, backed off the table),
@@ -235,18 +256,24 @@ def first_feasible_grasp(net: GraspNet, decode: DecodeSettings, execution: Grasp
     image_grasps = decode_grasps(view_maps, net.config.max_width_px, decode)
     depth_m = metric_depth_image(batch.depth[index],
                                  lambda d: batch.camera_depth_m(index, d))
+    geometry = gripper.geometry
     for g in image_grasps:
         world_grasp = grasp_to_world(g, batch.cam_to_world[index], batch.pixel_size_m,
                                      depth_m)
         if not world_grasp.is_valid:
             continue
         rotation = Rotation.from_quat(world_grasp.quaternion).as_matrix()
-        position = clear_of_floor(
-            world_grasp.position + execution.grasp_depth_m * rotation[:, 2],
-            rotation[None], gripper.geometry, world.table_top_z)[0]
-        # open at least as far as the observed cloud needs (a predicted width can fall short)
-        width = max(world_grasp.width, clearing_width(cloud, position, world_grasp.quaternion,
-                                                      gripper.geometry))
+        deep = world_grasp.position + execution.grasp_depth_m * rotation[:, 2]
+        # open at least as far as the observed cloud needs (a predicted width can fall short),
+        # and back off the table only as far as that opening needs
+        width = max(world_grasp.width,
+                    clearing_width(cloud, deep, world_grasp.quaternion, geometry))
+        opening = geometry.clamp_width(width + execution.width_margin_m)
+        position = clear_of_floor(deep, rotation[None], geometry, world.table_top_z,
+                                  opening_m=opening)[0]
+        if max_back_off_m is not None and np.linalg.norm(position - deep) > max_back_off_m:
+            continue
+        width = max(width, clearing_width(cloud, position, world_grasp.quaternion, geometry))
         world_grasp = replace(world_grasp, width=width)
         if placement_check(world.client, gripper, position, world_grasp.quaternion,
                            world_grasp.width, body, execution, max_approach_up, cloud) is None:
@@ -287,10 +314,14 @@ class SceneGraspMethod(NetworkGraspMethod):
             target = scene_topdown_view(cloud.points, cloud.centroid, self.projection)
         except CloudError:
             return None
-        found = first_feasible_grasp(self.net, self.decode, self.execution,
-                                     self.max_approach_up, world, gripper, body, batch, 0,
-                                     cloud.points, keep=target.depth[0] > 0)
-        if found is None:
+        for limit in self.back_off_passes():
+            found = first_feasible_grasp(self.net, self.decode, self.execution,
+                                         self.max_approach_up, world, gripper, body, batch, 0,
+                                         cloud.points, keep=target.depth[0] > 0,
+                                         max_back_off_m=limit)
+            if found is not None:
+                break
+        else:
             return None
         return _decision(*found, {"setup": self.name, "index": 0, "key": "scene"},
                          batch.depth[0], start)
@@ -336,14 +367,16 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
                 projection: ProjectionSettings | None = None,
                 decode: DecodeSettings | None = None, execution: GraspSettings | None = None,
                 max_approach_up: float = MAX_APPROACH_UP,
-                antipodal: AntipodalSettings | None = None) -> GraspMethod:
+                antipodal: AntipodalSettings | None = None,
+                max_back_off_m: float | None = MAX_BACK_OFF_M) -> GraspMethod:
     """ours | ours_topdown | ours_random | antipodal | antipodal_3d | scene_topdown (see the
     module docstring).
 
     The network methods need ``net`` (for scene_topdown the scene-view network); setup /
     projection / decode default to the orthographic setup, the default projection and
     DecodeSettings(top_k=TOP_K); execution is the GraspSettings
-    the picker executes with (its width margin and pre-grasp distance shape the check).
+    the picker executes with (its width margin and pre-grasp distance shape the check);
+    max_back_off_m: the network methods' back-off limit (``NetworkGraspMethod``).
     """
     execution = execution or GraspSettings()
     if name in ANALYTIC:
@@ -360,9 +393,9 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
         return SceneGraspMethod(name=name, net=net,
                                 projection=projection or ProjectionSettings(),
                                 decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
-                                max_approach_up=max_approach_up)
+                                max_approach_up=max_approach_up, max_back_off_m=max_back_off_m)
     return ViewGraspMethod(
         name=name, net=net, setup=setup or OrthographicSetup(), views=views[name],
         projection=projection or ProjectionSettings(),
         decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
-        max_approach_up=max_approach_up)
+        max_approach_up=max_approach_up, max_back_off_m=max_back_off_m)

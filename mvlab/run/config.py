@@ -317,8 +317,10 @@ class GraspEvalTask:
     instances grasp_data never trains on: indices [dataset.instances_per_category, + heldout_
     instances) of every category); rounds: None = the scenario's default (isolated 10 per
     object, packed / pile 25, clutter 10); top_k: decoded grasps tried per view;
-    max_approach_up: largest world z of a feasible approach direction; record_frames: log the
-    camera frame and object clouds at every decision.
+    max_approach_up: largest world z of a feasible approach direction; max_back_off_m: the
+    network methods try grasps the table backs off by more (metres) only after the others of
+    every view (null: in the order they come; mvlab/episodes/picking.py); record_frames: log
+    the camera frame and object clouds at every decision.
     """
 
     name: str = "grasp_eval"
@@ -334,6 +336,7 @@ class GraspEvalTask:
     clutter_objects: int = 15
     top_k: int = 20
     max_approach_up: float = 0.0
+    max_back_off_m: float | None = 0.02
     record_frames: bool = True
     progress: bool = True
 

@@ -85,16 +85,19 @@ class GripperGeometry:
 
 def clear_of_floor(positions: np.ndarray, rotations: np.ndarray, geometry: GripperGeometry,
                    floor_z: float, clearance_m: float = 0.005,
-                   min_descent: float = 0.3) -> np.ndarray:
-    """Grasp positions (N, 3) moved back along their approach until the fully open gripper's
-    lowest corner is clearance_m above floor_z (world metres; the table top).
+                   min_descent: float = 0.3, opening_m: float | None = None) -> np.ndarray:
+    """Grasp positions (N, 3) moved back along their approach until the gripper's lowest corner,
+    opened to ``opening_m`` (None: the full stroke), is clearance_m above floor_z (world metres;
+    the table top). On a tilted approach the lower finger of a wide-open gripper reaches lower
+    (half the opening x the sine of the tilt), so the opening the grasp will use backs it off
+    less than the full stroke would.
 
     rotations (N, 3, 3): grasp frame to world. Only poses whose approach descends (world z of
     +Z at most -min_descent) move: backing off a near-horizontal approach barely rises.
     """
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     rotations = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
-    corners = geometry.corners(geometry.stroke_m)
+    corners = geometry.corners(geometry.stroke_m if opening_m is None else opening_m)
     lowest = positions[:, 2] + np.einsum("nj,kj->nk", rotations[:, 2], corners).min(axis=1)
     approach_z = rotations[:, 2, 2]
     need = np.maximum(floor_z + clearance_m - lowest, 0.0)
