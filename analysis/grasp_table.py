@@ -3,8 +3,9 @@
     .venv/bin/python -m analysis.grasp_table recordings/grasp_table [-o grasp.md]
 
 One row per method, scenario, object set, network (the checkpoint digest the run's summary.json
-names; scene_topdown's own network under scene_network) and viewpoint setup (task.grasp_views;
-for ours and ours_random, the methods it changes): success rate (#success / #attempts, Wilson
+names; scene_topdown's own network under scene_network), viewpoint setup (task.grasp_views;
+for ours and ours_random, the methods it changes) and, for the network methods, the back-off
+limit (task.max_back_off_m; labelled where it is not the default): success rate (#success / #attempts, Wilson
 95% interval), first-attempt success, lifted rate, objects removed / placed, rounds cleared
 and ms per decision, all recomputed from each run's /grasp/attempt and /episode records. Runs
 of the same method, scenario, object set, network and views are pooled over their seeds; of
@@ -22,6 +23,7 @@ import pandas as pd
 
 from analysis.recordings import markdown_cli, run_config
 from mvlab.episodes.grasp_eval import summarize, wilson_interval
+from mvlab.episodes.picking import ANALYTIC, MAX_BACK_OFF_M
 from mvlab.record import Recording
 
 METHOD_LABELS = {"antipodal": "Antipodal (analytic)",
@@ -29,6 +31,7 @@ METHOD_LABELS = {"antipodal": "Antipodal (analytic)",
                  "ours_random": "Ours (random)", "ours": "Ours",
                  "scene_topdown": "Scene top-down (GG-CNN-style)"}
 SCENARIO_ORDER = {"isolated": 0, "packed": 1, "pile": 2, "clutter": 3}
+DEFAULT_BACK_OFF_M = MAX_BACK_OFF_M
 
 
 @dataclass(frozen=True)
@@ -54,6 +57,7 @@ class Pooled:
     object_set: str
     network: str
     views: str
+    back_off: str = "-"
     attempts: list = field(default_factory=list)
     rounds: list = field(default_factory=list)
     runs: list[Path] = field(default_factory=list)
@@ -65,6 +69,9 @@ class Pooled:
         parts = [METHOD_LABELS.get(self.method, self.method)]
         parts += [self.network[:7]] if self.network != "-" else []
         parts += [self.views] if self.views != "-" else []
+        if self.back_off not in ("-", str(DEFAULT_BACK_OFF_M)):
+            parts += ["no back-off limit" if self.back_off == "None"
+                      else f"back-off limit {self.back_off} m"]
         return ", ".join(parts)
 
 
@@ -111,14 +118,16 @@ def pool(runs: list[GraspRun]) -> tuple[list[Pooled], list[str]]:
     return order, notes
 
 
-def row_key(run: GraspRun, method: str) -> tuple[str, str, str, str, str]:
-    """(method, scenario, object set, network digest, grasp views) of a method in a run."""
+def row_key(run: GraspRun, method: str) -> tuple[str, str, str, str, str, str]:
+    """(method, scenario, object set, network digest, grasp views, back-off limit) of a method
+    in a run."""
     # the checkpoint's identity (digest), not a figure; scene_topdown has its own
     network = "-" if method == "antipodal" else run.summary.get(
         "scene_network" if method == "scene_topdown" else "network", {}).get("digest", "-")
     views = run.task.get("grasp_views", run.views_setup)
+    back_off = "-" if method in ANALYTIC else str(run.task.get("max_back_off_m", "-"))
     return (method, run.task["scenario"], run.task["object_set"], network,
-            views if method in ("ours", "ours_random") else "-")
+            views if method in ("ours", "ours_random") else "-", back_off)
 
 
 def seeds_text(seeds: list[int]) -> str:
@@ -130,7 +139,8 @@ def seeds_text(seeds: list[int]) -> str:
 
 
 def table(rows: list[Pooled]) -> pd.DataFrame:
-    """The full table: one row per pooled method, scenario, object set, network and views."""
+    """The full table: one row per pooled method, scenario, object set, network, views and
+    back-off limit."""
     out = []
     for row in rows:
         s = summarize(row.attempts, row.rounds)
@@ -138,7 +148,7 @@ def table(rows: list[Pooled]) -> pd.DataFrame:
         out.append({
             "method": METHOD_LABELS.get(row.method, row.method), "scenario": row.scenario,
             "objects": row.object_set, "network": row.network, "views": row.views,
-            "seeds": seeds_text(row.seeds), "rounds": s["rounds"],
+            "back-off limit (m)": row.back_off, "seeds": seeds_text(row.seeds), "rounds": s["rounds"],
             "success rate (%)": f"{100 * s['success_rate']:.1f} "
                                 f"({s['successes']}/{s['attempts']})" if s["attempts"] else "-",
             "95% CI": f"{100 * low:.1f}-{100 * high:.1f}",
