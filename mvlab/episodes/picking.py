@@ -179,9 +179,12 @@ class NetworkGraspMethod:
                              f"got {self.max_back_off_m}")
         self.net.eval()
 
-    def back_off_passes(self) -> tuple[float | None, ...]:
-        """The back-off limits of the passes over the views: within the limit first, then any."""
-        return (None,) if self.max_back_off_m is None else (self.max_back_off_m, None)
+    def back_off_passes(self) -> tuple[tuple[float, float], ...]:
+        """The back-off ranges (lo, hi] in metres of the passes over the views: within the limit
+        first, then beyond it."""
+        if self.max_back_off_m is None:
+            return ((-np.inf, np.inf),)
+        return ((-np.inf, self.max_back_off_m), (self.max_back_off_m, np.inf))
 
 
 @dataclass
@@ -229,11 +232,11 @@ class ViewGraspMethod(NetworkGraspMethod):
             order = rng.permutation(batch.view_count)
         else:
             order = rank_views(batch.depth)
-        for limit in self.back_off_passes():
+        for back_off in self.back_off_passes():
             for index in order.tolist():
                 found = first_feasible_grasp(self.net, self.decode, self.execution,
                                              self.max_approach_up, world, gripper, body, batch,
-                                             index, cloud.points, max_back_off_m=limit)
+                                             index, cloud.points, back_off_m=back_off)
                 if found is not None:
                     key = f"{index}{'-flipped' if flipped[index] else ''}"
                     return _decision(*found, {"setup": setup_name, "index": int(index),
@@ -244,13 +247,16 @@ class ViewGraspMethod(NetworkGraspMethod):
 def first_feasible_grasp(net: GraspNet, decode: DecodeSettings, execution: GraspSettings,
                          max_approach_up: float, world: World, gripper: Gripper, body: int,
                          batch: ViewBatch, index: int, cloud: np.ndarray,
-                         keep: np.ndarray | None = None, max_back_off_m: float | None = None
+                         keep: np.ndarray | None = None,
+                         back_off_m: tuple[float, float] = (-np.inf, np.inf)
                          ) -> tuple[Grasp2D, np.ndarray, Grasp6D, np.ndarray] | None:
     """The network's decoded grasps of view ``index`` lifted to the world (nearest visible
     surface, ``execution.grasp_depth_m`` further along the approach, backed off the table),
     in order of quality: the first feasible one (``placement_check`` with the target's observed
     cloud (N, 3)) as (image grasp, pads' position (3,) metres, world grasp, the view's Q map
-    (k, k)), or None. ``keep`` (k, k) bool: pixels where grasps may lie (None: all)."""
+    (k, k)), or None. ``keep`` (k, k) bool: pixels where grasps may lie (None: all);
+    ``back_off_m`` (lo, hi]: only grasps the table backs off by more than lo and at most hi
+    metres."""
     maps, _ = predict_grasp_maps(net, batch.depth[index : index + 1])
     view_maps = maps[0] if keep is None else replace(maps[0], quality=maps[0].quality * keep)
     image_grasps = decode_grasps(view_maps, net.config.max_width_px, decode)
@@ -271,7 +277,7 @@ def first_feasible_grasp(net: GraspNet, decode: DecodeSettings, execution: Grasp
         opening = geometry.clamp_width(width + execution.width_margin_m)
         position = clear_of_floor(deep, rotation[None], geometry, world.table_top_z,
                                   opening_m=opening)[0]
-        if max_back_off_m is not None and np.linalg.norm(position - deep) > max_back_off_m:
+        if not back_off_m[0] < np.linalg.norm(position - deep) <= back_off_m[1]:
             continue
         width = max(width, clearing_width(cloud, position, world_grasp.quaternion, geometry))
         world_grasp = replace(world_grasp, width=width)
@@ -314,11 +320,11 @@ class SceneGraspMethod(NetworkGraspMethod):
             target = scene_topdown_view(cloud.points, cloud.centroid, self.projection)
         except CloudError:
             return None
-        for limit in self.back_off_passes():
+        for back_off in self.back_off_passes():
             found = first_feasible_grasp(self.net, self.decode, self.execution,
                                          self.max_approach_up, world, gripper, body, batch, 0,
                                          cloud.points, keep=target.depth[0] > 0,
-                                         max_back_off_m=limit)
+                                         back_off_m=back_off)
             if found is not None:
                 break
         else:
