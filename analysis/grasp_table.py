@@ -3,12 +3,12 @@
     .venv/bin/python -m analysis.grasp_table recordings/grasp_table [-o grasp.md]
 
 One row per method, scenario, object set, network (the checkpoint digest the run's summary.json
-names; scene_topdown's own network under scene_network), viewpoint setup (task.grasp_views;
-for ours and ours_random, the methods it changes) and, for the network methods, the back-off
-limit (task.max_back_off_m; labelled where it is not the default): success rate (#success / #attempts, Wilson
-95% interval), first-attempt success, lifted rate, objects removed / placed, rounds cleared
-and ms per decision, all recomputed from each run's /grasp/attempt and /episode records. Runs
-of the same method, scenario, object set, network and views are pooled over their seeds; of
+names; scene_topdown's own network under scene_network), viewpoint setup (task.grasp_views; for
+ours and ours_random, the methods it changes) and, for the network methods, the back-off limit
+(task.max_back_off_m; labelled where it is not the default): success rate (#success / #attempts,
+Wilson 95% interval), first-attempt success, lifted rate, objects removed / placed, rounds
+cleared and ms per decision, all recomputed from each run's /grasp/attempt and /episode records.
+Runs of the same method, scenario, object set, network and views are pooled over their seeds; of
 two runs with the same seed (the same scenes) only the newer one counts, and a line says so.
 """
 
@@ -148,7 +148,8 @@ def table(rows: list[Pooled]) -> pd.DataFrame:
         out.append({
             "method": METHOD_LABELS.get(row.method, row.method), "scenario": row.scenario,
             "objects": row.object_set, "network": row.network, "views": row.views,
-            "back-off limit (m)": row.back_off, "seeds": seeds_text(row.seeds), "rounds": s["rounds"],
+            "back-off limit (m)": row.back_off, "seeds": seeds_text(row.seeds),
+            "rounds": s["rounds"],
             "success rate (%)": f"{100 * s['success_rate']:.1f} "
                                 f"({s['successes']}/{s['attempts']})" if s["attempts"] else "-",
             "95% CI": f"{100 * low:.1f}-{100 * high:.1f}",

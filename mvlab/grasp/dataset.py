@@ -135,11 +135,12 @@ class GraspDataset:
     """Training samples of a recorded grasp dataset and what they were read from.
 
     keys: each sample's view key; approach_up: the world z of each sample's approach direction
-    (the view camera's +Z, read from its attempts' poses; -1 is straight down); executed / executed_successes: verified attempts read and their
-    successes; precision: success rate of the executed attempts scoring >= min_score (None
-    without any); unexecuted_used: whether unexecuted candidates became positives; positives:
-    rectangles kept; negatives: executed failures; jaw_px: rectangle size across the closing
-    direction (pixels); pixel_size_m: metres per view pixel; stroke_m: the gripper's stroke.
+    (the view camera's +Z, read from its attempts' poses; -1 is straight down); executed /
+    executed_successes: verified attempts read and their successes; precision: success rate of
+    the executed attempts scoring >= min_score (None without any); unexecuted_used: whether
+    unexecuted candidates became positives; positives: rectangles kept; negatives: executed
+    failures; jaw_px: rectangle size across the closing direction (pixels); pixel_size_m: metres
+    per view pixel; stroke_m: the gripper's stroke.
     """
 
     samples: tuple[GraspSample, ...]
@@ -214,7 +215,8 @@ def read_grasp_dataset(paths: Sequence[str | Path], min_positives: int = 1,
         raise ValueError(f"grasp dataset ({len(paths)} shards, {len(executed)} executed attempts)"
                          f" has no view with at least {min_positives} positive grasps")
     return GraspDataset(
-        tuple(samples), tuple(keys), tuple(approach), len(executed), sum(ok for _, ok in executed), precision,
+        tuple(samples), tuple(keys), tuple(approach), len(executed),
+        sum(ok for _, ok in executed), precision,
         use_unexecuted, positives, negatives, *(constants[n].pop() for n in
                                                 ("jaw_px", "pixel_size_m", "stroke_m")),
         tuple(map(Path, paths)))

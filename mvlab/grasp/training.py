@@ -5,7 +5,8 @@ width averaged over the positive pixels only (quality target > 0: elsewhere ther
 width to learn, and a zero target there would pull the widths to 0), plus
 ``reconstruction_weight`` times Huber on the reconstructed depth. An angle-binned network
 (``GraspNetConfig.angle_bins``) has a quality and a width map per closing-angle bin instead: the
-quality loss summed over the bins, the width loss over the positive (pixel, bin) pairs. Adam, learning rate 1e-3,
+quality loss summed over the bins, the width loss over the positive (pixel, bin) pairs. Adam,
+learning rate 1e-3,
 batch 16 by default. The train / validation (/ test) split keeps each object's views on one side
 (``split_indices``); it, the shuffling, the augmentation and torch's initial state all follow
 from one seed. Validation reports the loss and two top-1
