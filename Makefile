@@ -51,7 +51,7 @@ grasp-model: $(STAMP)
 GRASP_TABLE := recordings/grasp_table
 grasp-table: $(STAMP)
 	$(BIN)/mvlab -m task=grasp_eval task.scenario=isolated,pile,packed,clutter \
-		task.method=ours,ours_topdown,ours_random,antipodal,antipodal_3d,scene_topdown \
+		task.method=ours,ours_topdown,ours_random,ours_steepest,antipodal,antipodal_3d,scene_topdown \
 		task.progress=false hydra/launcher=joblib hydra.launcher.n_jobs=2 \
 		hydra.sweep.dir=$(GRASP_TABLE)
 	$(BIN)/python -m analysis.grasp_table $(GRASP_TABLE) -o $(GRASP_TABLE)/grasp.md
@@ -133,7 +133,7 @@ paper: $(STAMP)
 	$(SWEEP) task=offline_cv $(SETUPS) hydra.sweep.dir=$(PAPER)/recognition/offline
 	$(SWEEP) task=offline_cv $(TUNED) modality.rgb_encoder=$(STACK3) \
 		hydra.sweep.dir=$(PAPER)/recognition/offline-stack3
-	$(SWEEP) task=grasp_eval task.method=ours,ours_topdown,ours_random,antipodal,antipodal_3d,scene_topdown \
+	$(SWEEP) task=grasp_eval task.method=ours,ours_topdown,ours_random,ours_steepest,antipodal,antipodal_3d,scene_topdown \
 		task.scenario=isolated,pile,packed,clutter task.progress=false \
 		task.object_root=$(abspath $(CURDIR)/../shared/ycb) hydra.sweep.dir=$(PAPER)/grasp
 	$(BIN)/python -m analysis.open_ended_table $(PAPER)/recognition -o $(PAPER)/open_ended.md

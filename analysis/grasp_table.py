@@ -4,12 +4,13 @@
 
 One row per method, scenario, object set, network (the checkpoint digest the run's summary.json
 names; scene_topdown's own network under scene_network), viewpoint setup (task.grasp_views; for
-ours and ours_random, the methods it changes) and, for the network methods, the back-off limit
-(task.max_back_off_m; labelled where it is not the default): success rate (#success / #attempts,
-Wilson 95% interval), first-attempt success, lifted rate, objects removed / placed, rounds
-cleared and ms per decision, all recomputed from each run's /grasp/attempt and /episode records.
-Runs of the same method, scenario, object set, network and views are pooled over their seeds; of
-two runs with the same seed (the same scenes) only the newer one counts, and a line says so.
+ours, ours_random and ours_steepest, the methods it changes) and, for the network methods, the
+back-off limit (task.max_back_off_m; labelled where it is not the default): success rate
+(#success / #attempts, Wilson 95% interval), first-attempt success, lifted rate, objects removed
+/ placed, rounds cleared and ms per decision, all recomputed from each run's /grasp/attempt and
+/episode records. Runs of the same method, scenario, object set, network and views are pooled
+over their seeds; of two runs with the same seed (the same scenes) only the newer one counts,
+and a line says so.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from mvlab.record import Recording
 
 METHOD_LABELS = {"antipodal": "Antipodal (analytic)",
                  "antipodal_3d": "Antipodal 3D (normals)", "ours_topdown": "Ours (top-down)",
-                 "ours_random": "Ours (random)", "ours": "Ours",
+                 "ours_random": "Ours (random)", "ours_steepest": "Ours (steepest view)",
+                 "ours": "Ours",
                  "scene_topdown": "Scene top-down (GG-CNN-style)"}
 SCENARIO_ORDER = {"isolated": 0, "packed": 1, "pile": 2, "clutter": 3}
 DEFAULT_BACK_OFF_M = MAX_BACK_OFF_M
@@ -127,7 +129,7 @@ def row_key(run: GraspRun, method: str) -> tuple[str, str, str, str, str, str]:
     views = run.task.get("grasp_views", run.views_setup)
     back_off = "-" if method in ANALYTIC else str(run.task.get("max_back_off_m", "-"))
     return (method, run.task["scenario"], run.task["object_set"], network,
-            views if method in ("ours", "ours_random") else "-", back_off)
+            views if method in ("ours", "ours_random", "ours_steepest") else "-", back_off)
 
 
 def seeds_text(seeds: list[int]) -> str:

@@ -39,7 +39,8 @@ from mvlab.views import viewpoint_setup
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_CHECKPOINT = ROOT / "mvlab/models/weights/grasp_net.pt"
-DECISION_METHODS = ("ours", "ours_topdown", "ours_random", "antipodal", "antipodal_3d")
+DECISION_METHODS = ("ours", "ours_topdown", "ours_random", "ours_steepest", "antipodal",
+                    "antipodal_3d")
 
 
 def decision_ms(net, objects: list, settings: EvalSettings) -> dict[str, float]:

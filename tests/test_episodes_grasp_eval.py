@@ -282,3 +282,24 @@ def test_ours_tries_grasps_the_table_would_back_off_last(tmp_path):
     assert np.all(limited <= unlimited + 1e-9)  # the same placements, never backed off further
     # grasps within the limit come first where a view has one: more decisions stay within it
     assert (limited <= limit_m).sum() > (unlimited <= limit_m).sum()
+
+
+def test_ours_steepest_orders_views_by_the_approach_then_by_entropy():
+    from mvlab.views import grasp_views, viewpoint_setup
+    from mvlab.views.entropy import rank_views
+    from mvlab.views.frame import local_reference_frame
+
+    rng = np.random.default_rng(0)
+    cloud = rng.normal(size=(2000, 3)) * [0.04, 0.02, 0.01] + [0.5, 0.0, 0.75]
+    frame = local_reference_frame(cloud)
+    net = load_checkpoint(Path(compose_config().grasp_checkpoint))[0]
+    orders = {}
+    for name in ("ours", "ours_steepest"):
+        method = make_method(name, net=net, setup=viewpoint_setup("sphere"))  # 28 views
+        batch = grasp_views(cloud, frame, method.rotations(frame.axes)[0])
+        orders[name] = method.view_order(batch, rng)
+    approach_z = batch.cam_to_world[orders["ours_steepest"], 2, 2]
+    assert np.all(np.diff(approach_z) >= 0) and approach_z[0] == batch.cam_to_world[:, 2, 2].min()
+    np.testing.assert_array_equal(orders["ours"], rank_views(batch.depth))
+    assert sorted(orders["ours_steepest"]) == list(range(batch.view_count))
+    assert not np.array_equal(orders["ours"], orders["ours_steepest"])

@@ -20,6 +20,9 @@ Methods (``make_method``):
   back by more than ``max_back_off_m`` wait until every view's others were tried.
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
 * ``ours_random``: the same on the setup's views in a random order (a random feasible view).
+* ``ours_steepest``: the same on the setup's views in order of the steepest approach (most
+  nearly straight down first; ties by entropy): a tilted grasp low on an object must back off
+  from the table, so the most downward view loses least to it.
 * ``antipodal``: the analytic baseline of ``mvlab.grasp.antipodal`` (contact pairs on the
   cloud's top-down silhouette, approached from above), same feasibility check.
 * ``antipodal_3d``: the same with contact pairs on the cloud itself and estimated normals
@@ -58,7 +61,8 @@ from mvlab.views.projection import ViewBatch
 from mvlab.views.scene import scene_topdown_view
 from mvlab.views.viewpoints import OrthographicSetup, camera_rotations
 
-METHODS = ("ours", "ours_topdown", "ours_random", "antipodal", "antipodal_3d", "scene_topdown")
+METHODS = ("ours", "ours_topdown", "ours_random", "ours_steepest", "antipodal", "antipodal_3d",
+           "scene_topdown")
 ANALYTIC = ("antipodal", "antipodal_3d")
 """The methods without a network."""
 NO_GRASP = "no_grasp"
@@ -66,6 +70,7 @@ TOP_K = 20
 """Decoded grasps a network method tries per view: most of a view's peaks lie where the
 observed cloud has nothing between the fingers, so a longer list finds a feasible one more often."""
 FLIP = np.diag([1.0, -1.0, -1.0])  # a camera looking from the opposite side (right-handed)
+VIEW_ORDERS = ("entropy", "random", "steepest", "topdown")
 MAX_BACK_OFF_M = 0.02
 """Default back-off (metres) beyond which a network method's grasp waits for a second pass."""
 
@@ -191,16 +196,16 @@ class NetworkGraspMethod:
 class ViewGraspMethod(NetworkGraspMethod):
     """The grasp network on an object's grasp views (``ours`` and its view ablations).
 
-    views: "entropy" (falling viewpoint entropy), "random" (a random order) or "topdown" (one
-    world top-down view).
+    views: "entropy" (falling viewpoint entropy), "random" (a random order), "steepest" (the
+    most downward approach first, ties by entropy) or "topdown" (one world top-down view).
     """
 
     setup: ViewpointSetup = field(default_factory=OrthographicSetup)
     views: str = "entropy"
 
     def __post_init__(self) -> None:
-        if self.views not in ("entropy", "random", "topdown"):
-            raise ValueError(f"{self.name}: views must be entropy, random or topdown, "
+        if self.views not in VIEW_ORDERS:
+            raise ValueError(f"{self.name}: views must be one of {VIEW_ORDERS}, "
                              f"got {self.views!r}")
         super().__post_init__()
 
@@ -219,6 +224,15 @@ class ViewGraspMethod(NetworkGraspMethod):
             flipped.append(bool(rises))
         return rotations, flipped, self.setup.name
 
+    def view_order(self, batch: ViewBatch, rng: np.random.Generator) -> np.ndarray:
+        """Indices of the batch's views in the order they are tried."""
+        if self.views == "random":
+            return rng.permutation(batch.view_count)
+        order = rank_views(batch.depth)
+        if self.views == "steepest":  # world z of each view's approach, lowest first
+            order = order[np.argsort(batch.cam_to_world[order, 2, 2], kind="stable")]
+        return order
+
     def decide(self, world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
                rng: np.random.Generator) -> GraspDecision | None:
         start = time.perf_counter()
@@ -228,10 +242,7 @@ class ViewGraspMethod(NetworkGraspMethod):
             return None
         rotations, flipped, setup_name = self.rotations(frame.axes)
         batch = grasp_views(cloud.points, frame, rotations, self.projection)
-        if self.views == "random":
-            order = rng.permutation(batch.view_count)
-        else:
-            order = rank_views(batch.depth)
+        order = self.view_order(batch, rng)
         for back_off in self.back_off_passes():
             for index in order.tolist():
                 found = first_feasible_grasp(self.net, self.decode, self.execution,
@@ -390,7 +401,8 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
         return AntipodalMethod(name=name, settings=antipodal or AntipodalSettings(),
                                sampler=sampler, execution=execution,
                                max_approach_up=max_approach_up)
-    views = {"ours": "entropy", "ours_topdown": "topdown", "ours_random": "random"}
+    views = {"ours": "entropy", "ours_topdown": "topdown", "ours_random": "random",
+             "ours_steepest": "steepest"}
     if name not in METHODS:
         raise ValueError(f"unknown grasp method {name!r}; choose one of {METHODS}")
     if net is None:

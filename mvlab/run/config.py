@@ -308,7 +308,7 @@ class GraspEvalTask:
     """Grasp evaluation, methods side by side on the same seeded scenes (paper V-D, Table III).
 
     scenario: isolated | packed | pile | clutter (protocols in mvlab/episodes/grasp_eval.py);
-    method: one of ours | ours_topdown | ours_random | antipodal | antipodal_3d |
+    method: one of ours | ours_topdown | ours_random | ours_steepest | antipodal | antipodal_3d |
     scene_topdown, or a list;
     grasp_views: the viewpoint setup of the network methods (default sphere: the views the
     shipped network was trained on; orthographic: the paper's, README "Grasp evaluation" has
