@@ -42,7 +42,7 @@ grasp-model: $(STAMP)
 	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_stop=96 & \
 	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_start=100 task.shard_stop=160 & \
 	wait
-	$(BIN)/mvlab task=train_grasp views=sphere task.epochs=30 task.learning_rate=0.001 torch_threads=2 task.output=mvlab/models/weights/grasp_net.pt
+	$(BIN)/mvlab task=train_grasp views=sphere task.epochs=20 task.learning_rate=0.001 task.skip_connections=true torch_threads=1 task.output=mvlab/models/weights/grasp_net.pt
 
 # The grasp evaluation table of the README (paper Table III plus pile and clutter rows): every
 # method x scenario on the YCB set, the default sphere grasp views (task.grasp_views, the views

@@ -166,7 +166,7 @@ class NetworkGraspMethod:
     ``clear_of_floor``) is tried only after every view's grasps within it (None: no limit). The
     view shows the object alone, not the table, so the network cannot see that a tilted grasp
     low on an object must back off; backed off, the pads close above the object (isolated YCB,
-    shipped network, 2 placements per object: 16 % success backed off by over 5 mm, 88 %
+    network 88c43a553c92, 2 placements per object: 16 % success backed off by over 5 mm, 88 %
     otherwise).
     """
 

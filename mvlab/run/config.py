@@ -351,7 +351,9 @@ class ClearTableTask:
     objects apart, the paper's Fig. 11); baskets: category -> left | right (empty: alternate in
     name order); teach_views: views of other instances the user teaches each category with;
     ask_below: the robot asks when its confidence (posterior margin of the top two categories,
-    [0, 1]) is below it; method: the grasp method (``mvlab.episodes.picking``); grasp_views:
+    [0, 1]) is below it; method: the grasp method (``mvlab.episodes.picking``; default
+    ours_steepest, which cleared 33 of 50 objects where ours cleared fewer, README "Clear the
+    table"); grasp_views:
     its viewpoint setup (default sphere: the views the shipped network was trained on;
     orthographic: the paper's; recognition uses ``views``).
     """
@@ -364,7 +366,7 @@ class ClearTableTask:
     teach_views: int = 3
     ask_below: float = 0.3
     rounds: int = 1
-    method: str = "ours"
+    method: str = "ours_steepest"
     grasp_views: ViewSetupName = ViewSetupName.sphere
     object_set: str = "synthetic"
     representation: RepresentationName = RepresentationName.learned
