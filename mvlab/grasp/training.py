@@ -6,14 +6,13 @@ width to learn, and a zero target there would pull the widths to 0), plus
 ``reconstruction_weight`` times Huber on the reconstructed depth. An angle-binned network
 (``GraspNetConfig.angle_bins``) has a quality and a width map per closing-angle bin instead: the
 quality loss summed over the bins, the width loss over the positive (pixel, bin) pairs. Adam,
-learning rate 1e-3,
-batch 16 by default. The train / validation (/ test) split keeps each object's views on one side
-(``split_indices``); it, the shuffling, the augmentation and torch's initial state all follow
-from one seed. Validation reports the loss and two top-1
-rectangle-metric success rates: against any positive rectangle of the view with jaw = width / 2
-(GG-CNN, GR-ConvNet) and the strict one with the fixed jaw ``jaw_px``. The weights of the epoch
-with the best validation success rate (jaw = width / 2; ties: the earlier) are kept, and an
-optional held-out test split is scored once, with those weights.
+learning rate 1e-3, batch 16 by default. The train / validation (/ test) split keeps each
+object's views on one side (``split_indices``); it, the shuffling, the augmentation and torch's
+initial state all follow from one seed. Validation reports the loss and two top-1 rectangle-
+metric success rates: against any positive rectangle of the view with jaw = width / 2 (GG-CNN,
+GR-ConvNet) and the strict one with the fixed jaw ``jaw_px``. The weights of the epoch with the
+best validation success rate (jaw = width / 2; ties: the earlier) are kept, and an optional
+held-out test split is scored once, with those weights.
 """
 
 from __future__ import annotations
