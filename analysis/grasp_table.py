@@ -33,7 +33,6 @@ METHOD_LABELS = {"antipodal": "Antipodal (analytic)",
                  "ours": "Ours",
                  "scene_topdown": "Scene top-down (GG-CNN-style)"}
 SCENARIO_ORDER = {"isolated": 0, "packed": 1, "pile": 2, "clutter": 3}
-DEFAULT_BACK_OFF_M = MAX_BACK_OFF_M
 
 
 @dataclass(frozen=True)
@@ -71,7 +70,7 @@ class Pooled:
         parts = [METHOD_LABELS.get(self.method, self.method)]
         parts += [self.network[:7]] if self.network != "-" else []
         parts += [self.views] if self.views != "-" else []
-        if self.back_off not in ("-", str(DEFAULT_BACK_OFF_M)):
+        if self.back_off not in ("-", str(MAX_BACK_OFF_M)):
             parts += ["no back-off limit" if self.back_off == "None"
                       else f"back-off limit {self.back_off} m"]
         return ", ".join(parts)

@@ -38,7 +38,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -184,12 +184,28 @@ class NetworkGraspMethod:
                              f"got {self.max_back_off_m}")
         self.net.eval()
 
-    def back_off_passes(self) -> tuple[tuple[float, float], ...]:
-        """The back-off ranges (lo, hi] in metres of the passes over the views: within the limit
-        first, then beyond it."""
-        if self.max_back_off_m is None:
-            return ((-np.inf, np.inf),)
-        return ((-np.inf, self.max_back_off_m), (self.max_back_off_m, np.inf))
+    def first_feasible(self, world: World, gripper: Gripper, body: int, batch: ViewBatch,
+                       order: list[int], cloud: np.ndarray, keep: np.ndarray | None = None
+                       ) -> tuple[int, FeasibleGrasp] | None:
+        """The first feasible grasp over the views ``order`` (indices into ``batch``), each
+        view's grasps in order of quality: grasps within ``max_back_off_m`` over every view
+        first, then the others; as (view index, grasp) or None. Each view is lifted once."""
+        lifted: dict[int, tuple[list[LiftedGrasp], np.ndarray]] = {}
+        limit = np.inf if self.max_back_off_m is None else self.max_back_off_m
+        for within in (True, False) if np.isfinite(limit) else (True,):
+            for index in order:
+                if index not in lifted:
+                    lifted[index] = lift_view_grasps(self.net, self.decode, self.execution,
+                                                     world, gripper, batch, index, cloud, keep)
+                candidates, quality = lifted[index]
+                for c in candidates:
+                    if (c.back_off_m <= limit) != within:
+                        continue
+                    if placement_check(world.client, gripper, c.position, c.grasp.quaternion,
+                                       c.grasp.width, body, self.execution, self.max_approach_up,
+                                       cloud) is None:
+                        return index, FeasibleGrasp(c.image, c.position, c.grasp, quality)
+        return None
 
 
 @dataclass
@@ -242,64 +258,74 @@ class ViewGraspMethod(NetworkGraspMethod):
             return None
         rotations, flipped, setup_name = self.rotations(frame.axes)
         batch = grasp_views(cloud.points, frame, rotations, self.projection)
-        order = self.view_order(batch, rng)
-        for back_off in self.back_off_passes():
-            for index in order.tolist():
-                found = first_feasible_grasp(self.net, self.decode, self.execution,
-                                             self.max_approach_up, world, gripper, body, batch,
-                                             index, cloud.points, back_off_m=back_off)
-                if found is not None:
-                    key = f"{index}{'-flipped' if flipped[index] else ''}"
-                    return _decision(*found, {"setup": setup_name, "index": int(index),
-                                              "key": key}, batch.depth[index], start)
-        return None
+        found = self.first_feasible(world, gripper, body, batch,
+                                    self.view_order(batch, rng).tolist(), cloud.points)
+        if found is None:
+            return None
+        index, grasp = found
+        key = f"{index}{'-flipped' if flipped[index] else ''}"
+        return _decision(grasp, {"setup": setup_name, "index": int(index), "key": key},
+                         batch.depth[index], start)
 
 
-def first_feasible_grasp(net: GraspNet, decode: DecodeSettings, execution: GraspSettings,
-                         max_approach_up: float, world: World, gripper: Gripper, body: int,
-                         batch: ViewBatch, index: int, cloud: np.ndarray,
-                         keep: np.ndarray | None = None,
-                         back_off_m: tuple[float, float] = (-np.inf, np.inf)
-                         ) -> tuple[Grasp2D, np.ndarray, Grasp6D, np.ndarray] | None:
-    """The network's decoded grasps of view ``index`` lifted to the world (nearest visible
-    surface, ``execution.grasp_depth_m`` further along the approach, backed off the table),
-    in order of quality: the first feasible one (``placement_check`` with the target's observed
-    cloud (N, 3)) as (image grasp, pads' position (3,) metres, world grasp, the view's Q map
-    (k, k)), or None. ``keep`` (k, k) bool: pixels where grasps may lie (None: all);
-    ``back_off_m`` (lo, hi]: only grasps the table backs off by more than lo and at most hi
-    metres."""
+@dataclass(frozen=True)
+class LiftedGrasp:
+    """A decoded grasp lifted to the world: image grasp (pixels), the pads' position (3,)
+    metres, the world grasp (its width the opening the observed cloud needs) and how far the
+    table backed it off along its approach (metres)."""
+
+    image: Grasp2D
+    position: np.ndarray
+    grasp: Grasp6D
+    back_off_m: float
+
+
+class FeasibleGrasp(NamedTuple):
+    """A network method's chosen grasp with the Q map (k, k) of its view."""
+
+    image: Grasp2D
+    position: np.ndarray
+    grasp: Grasp6D
+    quality_map: np.ndarray
+
+
+def lift_view_grasps(net: GraspNet, decode: DecodeSettings, execution: GraspSettings,
+                     world: World, gripper: Gripper, batch: ViewBatch, index: int,
+                     cloud: np.ndarray, keep: np.ndarray | None = None
+                     ) -> tuple[list[LiftedGrasp], np.ndarray]:
+    """The network's decoded grasps of view ``index`` in order of quality, lifted to the world
+    (nearest visible surface, ``execution.grasp_depth_m`` further along the approach), opened at
+    least as wide as the target's observed cloud (N, 3) needs and backed off the table only as
+    far as that opening needs; with the view's Q map (k, k). ``keep`` (k, k) bool: pixels where
+    grasps may lie (None: all)."""
     maps, _ = predict_grasp_maps(net, batch.depth[index : index + 1])
     view_maps = maps[0] if keep is None else replace(maps[0], quality=maps[0].quality * keep)
-    image_grasps = decode_grasps(view_maps, net.config.max_width_px, decode)
     depth_m = metric_depth_image(batch.depth[index],
                                  lambda d: batch.camera_depth_m(index, d))
     geometry = gripper.geometry
-    for g in image_grasps:
+    lifted = []
+    for g in decode_grasps(view_maps, net.config.max_width_px, decode):
         world_grasp = grasp_to_world(g, batch.cam_to_world[index], batch.pixel_size_m,
                                      depth_m)
         if not world_grasp.is_valid:
             continue
         rotation = Rotation.from_quat(world_grasp.quaternion).as_matrix()
         deep = world_grasp.position + execution.grasp_depth_m * rotation[:, 2]
-        # open at least as far as the observed cloud needs (a predicted width can fall short),
-        # and back off the table only as far as that opening needs
+        # a predicted width can fall short of what the observed cloud needs
         width = max(world_grasp.width,
                     clearing_width(cloud, deep, world_grasp.quaternion, geometry))
         opening = geometry.clamp_width(width + execution.width_margin_m)
         position = clear_of_floor(deep, rotation[None], geometry, world.table_top_z,
                                   opening_m=opening)[0]
-        if not back_off_m[0] < np.linalg.norm(position - deep) <= back_off_m[1]:
-            continue
         width = max(width, clearing_width(cloud, position, world_grasp.quaternion, geometry))
-        world_grasp = replace(world_grasp, width=width)
-        if placement_check(world.client, gripper, position, world_grasp.quaternion,
-                           world_grasp.width, body, execution, max_approach_up, cloud) is None:
-            return g, position, world_grasp, view_maps.quality
-    return None
+        lifted.append(LiftedGrasp(g, position, replace(world_grasp, width=width),
+                                  float(np.linalg.norm(position - deep))))
+    return lifted, view_maps.quality
 
 
-def _decision(g: Grasp2D, position: np.ndarray, world_grasp: Grasp6D, quality_map: np.ndarray,
-              view: dict, view_depth: np.ndarray, start: float) -> GraspDecision:
+def _decision(found: FeasibleGrasp, view: dict, view_depth: np.ndarray,
+              start: float) -> GraspDecision:
+    g, position, world_grasp, quality_map = found
     return GraspDecision(
         position=position, orientation=world_grasp.quaternion,
         width_m=float(world_grasp.width), quality=float(world_grasp.quality), view=view,
@@ -331,16 +357,11 @@ class SceneGraspMethod(NetworkGraspMethod):
             target = scene_topdown_view(cloud.points, cloud.centroid, self.projection)
         except CloudError:
             return None
-        for back_off in self.back_off_passes():
-            found = first_feasible_grasp(self.net, self.decode, self.execution,
-                                         self.max_approach_up, world, gripper, body, batch, 0,
-                                         cloud.points, keep=target.depth[0] > 0,
-                                         back_off_m=back_off)
-            if found is not None:
-                break
-        else:
+        found = self.first_feasible(world, gripper, body, batch, [0], cloud.points,
+                                    keep=target.depth[0] > 0)
+        if found is None:
             return None
-        return _decision(*found, {"setup": self.name, "index": 0, "key": "scene"},
+        return _decision(found[1], {"setup": self.name, "index": 0, "key": "scene"},
                          batch.depth[0], start)
 
 
