@@ -303,3 +303,27 @@ def test_ours_steepest_orders_views_by_the_approach_then_by_entropy():
     np.testing.assert_array_equal(orders["ours"], rank_views(batch.depth))
     assert sorted(orders["ours_steepest"]) == list(range(batch.view_count))
     assert not np.array_equal(orders["ours"], orders["ours_steepest"])
+
+
+def test_centre_prior_tries_a_grasp_near_the_centroid_before_a_better_one_at_an_end():
+    from mvlab.episodes.picking import LiftedGrasp
+    from mvlab.grasp.representation import Grasp2D, Grasp6D
+
+    net = load_checkpoint(Path(compose_config().grasp_checkpoint))[0]
+    cloud = np.array([[-0.15, 0.0, 0.72], [0.15, 0.0, 0.72], [0.0, 0.0, 0.75]])
+    down = np.array([1.0, 0.0, 0.0, 0.0])
+
+    def lifted(x_m, quality):
+        position = np.array([x_m, 0.0, 0.73])
+        return LiftedGrasp(Grasp2D(0, 0, 0, 4, quality), position,
+                           Grasp6D(position, down, 0.03, quality), 0.0)
+
+    end, centre, far = lifted(0.12, 0.9), lifted(0.01, 0.6), lifted(-0.14, 0.95)
+    candidates = [far, end, centre]  # decoded order: quality
+    assert make_method("ours", net=net, centre_sigma_m=None).prior_order(
+        candidates, cloud) == candidates
+    # 3 cm: 0.6 x exp(-0.5 (1/3)^2) = 0.57 beats 0.9 x exp(-0.5 x 16) ~ 0.0003
+    assert make_method("ours", net=net, centre_sigma_m=0.03).prior_order(
+        candidates, cloud) == [centre, end, far]
+    with pytest.raises(ValueError, match="centre_sigma_m must be None or >= 0"):
+        make_method("ours", net=net, centre_sigma_m=-0.01)

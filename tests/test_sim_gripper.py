@@ -237,3 +237,17 @@ def test_gripper_lost_to_simulation_reset_is_reported(world):
     assert not gripper.exists()
     with pytest.raises(RuntimeError, match="create a new Gripper"):
         execute_grasp(client, gripper, np.zeros(3), TOP_DOWN, 0.05, 0, basket)
+
+
+def test_object_held_near_one_end_is_centred_over_the_basket(world):
+    client, basket = world
+    # a 32 cm bar held 12 cm from its centre: releasing the hand over the basket's centre would
+    # put the bar's centre at the 24 cm basket's wall; the carry centres the bar instead
+    bar = _box(client, (0.16, 0.012, 0.03), (0.0, 0.0, 0.03), 0.05)
+    _settle(client)
+    across = Rotation.from_euler("xz", [np.pi, np.pi / 2]).as_quat()  # down, closing along y
+    result = execute_grasp(client, Gripper(client), np.array([0.12, 0.0, 0.035]), across, 0.024,
+                           bar, basket)
+    assert result.success, result
+    centre = np.mean(object_aabb(client, bar), axis=0)
+    np.testing.assert_allclose(centre[:2], BASKET_CENTER, atol=0.04)

@@ -15,7 +15,7 @@ Methods (``make_method``):
   ``GraspSettings.grasp_depth_m`` further along the approach), opened at least as wide as the
   observed cloud needs (``clearing_width``), a descending grasp backed off until the gripper
   at that opening clears the table (``mvlab.sim.gripper.clear_of_floor``), and tried in order
-  of quality until one is feasible (``mvlab.sim.feasibility``: observed points between the
+  of quality (weighted by a centre prior, ``centre_sigma_m``) until one is feasible (``mvlab.sim.feasibility``: observed points between the
   fingers, the open gripper free); the next view only when none is. Grasps the table pushes
   back by more than ``max_back_off_m`` wait until every view's others were tried.
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
@@ -73,6 +73,8 @@ FLIP = np.diag([1.0, -1.0, -1.0])  # a camera looking from the opposite side (ri
 VIEW_ORDERS = ("entropy", "random", "steepest", "topdown")
 MAX_BACK_OFF_M = 0.02
 """Default back-off (metres) beyond which a network method's grasp waits for a second pass."""
+CENTRE_SIGMA_M = 0.03
+"""Default width (metres) of the network methods' centre prior (``NetworkGraspMethod``)."""
 
 
 @dataclass(frozen=True)
@@ -168,6 +170,14 @@ class NetworkGraspMethod:
     low on an object must back off; backed off, the pads close above the object (isolated YCB,
     network 88c43a553c92, 2 placements per object: 16 % success backed off by over 5 mm, 88 %
     otherwise).
+
+    centre_sigma_m: a view's grasps are tried in order of quality x exp(-d^2 / 2 sigma^2), d the
+    horizontal distance (metres) from the pads' centre to the observed cloud's centroid (None:
+    quality alone). The labels' lift test holds an object for a 10 cm lift and a shake, the
+    evaluation carries it to a basket, where a grasp near one end of a long object slips or
+    swings; the centroid stands in for the unseen centre of mass. Chosen on seed 0 (isolated
+    YCB, ours_steepest, 10 rounds: none 77.0 %, 3 cm 80.3, 6 cm 75.9, 10 cm 75.4); held-out
+    seed 1: none 77.2 %, 3 cm 79.7.
     """
 
     name: str
@@ -177,26 +187,41 @@ class NetworkGraspMethod:
     execution: GraspSettings = field(default_factory=GraspSettings)
     max_approach_up: float = MAX_APPROACH_UP
     max_back_off_m: float | None = MAX_BACK_OFF_M
+    centre_sigma_m: float | None = CENTRE_SIGMA_M
 
     def __post_init__(self) -> None:
-        if self.max_back_off_m is not None and not self.max_back_off_m >= 0:
-            raise ValueError(f"{self.name}: max_back_off_m must be None or >= 0 metres, "
-                             f"got {self.max_back_off_m}")
+        for name in ("max_back_off_m", "centre_sigma_m"):
+            value = getattr(self, name)
+            if value is not None and not value >= 0:
+                raise ValueError(f"{self.name}: {name} must be None or >= 0 metres, "
+                                 f"got {value}")
         self.net.eval()
+
+    def prior_order(self, candidates: list[LiftedGrasp], cloud: np.ndarray) -> list[LiftedGrasp]:
+        """A view's lifted grasps in the order they are tried (the centre prior, above)."""
+        if not self.centre_sigma_m or not candidates:
+            return candidates
+        centre = np.asarray(cloud, dtype=np.float64)[:, :2].mean(axis=0)
+        d = np.array([np.linalg.norm(c.position[:2] - centre) for c in candidates])
+        score = np.array([c.grasp.quality for c in candidates]) * np.exp(
+            -0.5 * (d / self.centre_sigma_m) ** 2)
+        return [candidates[i] for i in np.argsort(-score, kind="stable")]
 
     def first_feasible(self, world: World, gripper: Gripper, body: int, batch: ViewBatch,
                        order: list[int], cloud: np.ndarray, keep: np.ndarray | None = None
                        ) -> tuple[int, FeasibleGrasp] | None:
         """The first feasible grasp over the views ``order`` (indices into ``batch``), each
-        view's grasps in order of quality: grasps within ``max_back_off_m`` over every view
-        first, then the others; as (view index, grasp) or None. Each view is lifted once."""
+        view's grasps in order of quality (with the centre prior): grasps within
+        ``max_back_off_m`` over every view first, then the others; as (view index, grasp) or
+        None. Each view is lifted once."""
         lifted: dict[int, tuple[list[LiftedGrasp], np.ndarray]] = {}
         limit = np.inf if self.max_back_off_m is None else self.max_back_off_m
         for within in (True, False) if np.isfinite(limit) else (True,):
             for index in order:
                 if index not in lifted:
-                    lifted[index] = lift_view_grasps(self.net, self.decode, self.execution,
-                                                     world, gripper, batch, index, cloud, keep)
+                    grasps, quality = lift_view_grasps(self.net, self.decode, self.execution,
+                                                       world, gripper, batch, index, cloud, keep)
+                    lifted[index] = self.prior_order(grasps, cloud), quality
                 candidates, quality = lifted[index]
                 for c in candidates:
                     if (c.back_off_m <= limit) != within:
@@ -406,7 +431,8 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
                 decode: DecodeSettings | None = None, execution: GraspSettings | None = None,
                 max_approach_up: float = MAX_APPROACH_UP,
                 antipodal: AntipodalSettings | None = None,
-                max_back_off_m: float | None = MAX_BACK_OFF_M) -> GraspMethod:
+                max_back_off_m: float | None = MAX_BACK_OFF_M,
+                centre_sigma_m: float | None = CENTRE_SIGMA_M) -> GraspMethod:
     """ours | ours_topdown | ours_random | antipodal | antipodal_3d | scene_topdown (see the
     module docstring).
 
@@ -414,7 +440,8 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
     projection / decode default to the orthographic setup, the default projection and
     DecodeSettings(top_k=TOP_K); execution is the GraspSettings
     the picker executes with (its width margin and pre-grasp distance shape the check);
-    max_back_off_m: the network methods' back-off limit (``NetworkGraspMethod``).
+    max_back_off_m / centre_sigma_m: the network methods' back-off limit and centre prior
+    (``NetworkGraspMethod``).
     """
     execution = execution or GraspSettings()
     if name in ANALYTIC:
@@ -432,9 +459,11 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
         return SceneGraspMethod(name=name, net=net,
                                 projection=projection or ProjectionSettings(),
                                 decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
-                                max_approach_up=max_approach_up, max_back_off_m=max_back_off_m)
+                                max_approach_up=max_approach_up, max_back_off_m=max_back_off_m,
+                                centre_sigma_m=centre_sigma_m)
     return ViewGraspMethod(
         name=name, net=net, setup=setup or OrthographicSetup(), views=views[name],
         projection=projection or ProjectionSettings(),
         decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
-        max_approach_up=max_approach_up, max_back_off_m=max_back_off_m)
+        max_approach_up=max_approach_up, max_back_off_m=max_back_off_m,
+        centre_sigma_m=centre_sigma_m)

@@ -319,7 +319,9 @@ class GraspEvalTask:
     object, packed / pile 25, clutter 10); top_k: decoded grasps tried per view;
     max_approach_up: largest world z of a feasible approach direction; max_back_off_m: the
     network methods try grasps the table backs off by more (metres) only after the others of
-    every view (null: in the order they come; mvlab/episodes/picking.py); record_frames: log
+    every view (null: in the order they come; mvlab/episodes/picking.py); centre_sigma_m: the
+    network methods' centre prior, a view's grasps tried by quality x a Gaussian (metres) of
+    their distance from the object cloud's centroid (null: quality alone); record_frames: log
     the camera frame and object clouds at every decision.
     """
 
@@ -337,6 +339,7 @@ class GraspEvalTask:
     top_k: int = 20
     max_approach_up: float = 0.0
     max_back_off_m: float | None = 0.02
+    centre_sigma_m: float | None = 0.03
     record_frames: bool = True
     progress: bool = True
 

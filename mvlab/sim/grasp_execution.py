@@ -197,7 +197,8 @@ def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientati
 
     Opens to width_m + margin (clamped to the stroke), starts pregrasp_distance_m back along the
     approach axis, approaches along +Z aborting on contact with anything but the target, closes
-    with the force limit, lifts, carries the object above the basket and releases it.
+    with the force limit, lifts, carries the held object's centre above the basket's centre and
+    releases it.
     """
     settings = settings or GraspSettings()
     pos, orn = _validate_pose(position, orientation)
@@ -250,7 +251,8 @@ def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarr
     hang = lift_top[2] - min(gripper.lowest_point_z(), object_aabb(client, object_id)[0][2])
     carry_z = max(lift_top[2], basket.rim_z + settings.drop_clearance_m + hang)
     above_lift = np.array([lift_top[0], lift_top[1], carry_z])
-    above_basket = np.array([*basket.drop_xy, carry_z])
+    above_basket = np.array([*(basket.drop_xy - held_offset_xy(client, object_id, lift_top)),
+                             carry_z])
     if not (_carry(clock, gripper, lift_top, above_lift, orn, object_id, settings)
             and _carry(clock, gripper, above_lift, above_basket, orn, object_id, settings)):
         return GraspFailure.SLIPPED_DURING_TRANSPORT
@@ -262,6 +264,14 @@ def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarr
             break
     in_basket = basket.contains(*object_aabb(client, object_id))
     return None if in_basket else GraspFailure.MISSED_BASKET
+
+
+def held_offset_xy(client: int, object_id: int, grasp_position: np.ndarray) -> np.ndarray:
+    """World xy (2,) metres from the grasp position to the held object's centre (its AABB's),
+    as the robot sees the object in its hand at the top of the lift: the carry puts the object's
+    centre, not the hand, above the basket's centre, so an object held near one end lands in the
+    basket too (a 24 x 20 cm basket misses objects held more than 10-12 cm off their centre)."""
+    return np.mean(object_aabb(client, object_id), axis=0)[:2] - np.asarray(grasp_position)[:2]
 
 
 def _close(clock: _Clock, gripper: Gripper, object_id: int, settings: GraspSettings) -> bool:
