@@ -176,8 +176,9 @@ class NetworkGraspMethod:
     quality alone). The labels' lift test holds an object for a 10 cm lift and a shake, the
     evaluation carries it to a basket, where a grasp near one end of a long object slips or
     swings; the centroid stands in for the unseen centre of mass. Chosen on seed 0 (isolated
-    YCB, ours_steepest, 10 rounds: none 77.0 %, 3 cm 80.3, 6 cm 75.9, 10 cm 75.4); held-out
-    seed 1: none 77.2 %, 3 cm 79.7.
+    YCB, ours_steepest, 10 rounds: none 73.7 %, 3 cm 77.8, 6 cm 75.9, 10 cm 75.4; with the
+    carry centring the held object, none 77.0 %, 3 cm 80.3); held-out seed 1: none 77.2 %, 3 cm
+    79.7 (README "Grasp evaluation").
     """
 
     name: str
