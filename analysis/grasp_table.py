@@ -5,8 +5,9 @@
 One row per method, scenario, object set, network (the checkpoint digest the run's summary.json
 names; scene_topdown's own network under scene_network), viewpoint setup (task.grasp_views; for
 ours, ours_random and ours_steepest, the methods it changes) and, for the network methods, the
-back-off limit (task.max_back_off_m) and centre prior (task.centre_sigma_m; runs before it
-existed had none; both labelled where they are not the default): success rate
+back-off limit (task.max_back_off_m), centre prior (task.centre_sigma_m) and upright turn
+(task.upright_deg; runs before these two existed had neither; all labelled where they are not
+the default): success rate
 (#success / #attempts, Wilson 95% interval), first-attempt success, lifted rate, objects removed
 / placed, rounds cleared and ms per decision, all recomputed from each run's /grasp/attempt and
 /episode records. Runs of the same method, scenario, object set, network and views are pooled
@@ -25,7 +26,7 @@ import pandas as pd
 
 from analysis.recordings import markdown_cli, run_config
 from mvlab.episodes.grasp_eval import summarize, wilson_interval
-from mvlab.episodes.picking import ANALYTIC, CENTRE_SIGMA_M, MAX_BACK_OFF_M
+from mvlab.episodes.picking import ANALYTIC, CENTRE_SIGMA_M, MAX_BACK_OFF_M, UPRIGHT_DEG
 from mvlab.record import Recording
 
 METHOD_LABELS = {"antipodal": "Antipodal (analytic)",
@@ -61,6 +62,7 @@ class Pooled:
     views: str
     back_off: str = "-"
     centre_prior: str = "-"
+    upright: str = "-"
     attempts: list = field(default_factory=list)
     rounds: list = field(default_factory=list)
     runs: list[Path] = field(default_factory=list)
@@ -78,6 +80,9 @@ class Pooled:
         if self.centre_prior not in ("-", str(CENTRE_SIGMA_M)):
             parts += ["no centre prior" if self.centre_prior == "None"
                       else f"centre prior {self.centre_prior} m"]
+        if self.upright not in ("-", str(UPRIGHT_DEG)):
+            parts += ["not upright" if self.upright == "None"
+                      else f"upright within {self.upright} deg"]
         return ", ".join(parts)
 
 
@@ -124,17 +129,19 @@ def pool(runs: list[GraspRun]) -> tuple[list[Pooled], list[str]]:
     return order, notes
 
 
-def row_key(run: GraspRun, method: str) -> tuple[str, str, str, str, str, str, str]:
-    """(method, scenario, object set, network digest, grasp views, back-off limit, centre prior)
-    of a method in a run."""
+def row_key(run: GraspRun, method: str) -> tuple[str, ...]:
+    """(method, scenario, object set, network digest, grasp views, back-off limit, centre prior,
+    upright turn) of a method in a run."""
     # the checkpoint's identity (digest), not a figure; scene_topdown has its own
     network = "-" if method == "antipodal" else run.summary.get(
         "scene_network" if method == "scene_topdown" else "network", {}).get("digest", "-")
     views = run.task.get("grasp_views", run.views_setup)
     back_off = "-" if method in ANALYTIC else str(run.task.get("max_back_off_m", "-"))
     prior = "-" if method in ANALYTIC else str(run.task.get("centre_sigma_m", None))
+    turn = "-" if method in ANALYTIC else str(run.task.get("upright_deg", None))
     return (method, run.task["scenario"], run.task["object_set"], network,
-            views if method in ("ours", "ours_random", "ours_steepest") else "-", back_off, prior)
+            views if method in ("ours", "ours_random", "ours_steepest") else "-", back_off, prior,
+            turn)
 
 
 def seeds_text(seeds: list[int]) -> str:
@@ -147,7 +154,7 @@ def seeds_text(seeds: list[int]) -> str:
 
 def table(rows: list[Pooled]) -> pd.DataFrame:
     """The full table: one row per pooled method, scenario, object set, network, views,
-    back-off limit and centre prior."""
+    back-off limit, centre prior and upright turn."""
     out = []
     for row in rows:
         s = summarize(row.attempts, row.rounds)
@@ -156,6 +163,7 @@ def table(rows: list[Pooled]) -> pd.DataFrame:
             "method": METHOD_LABELS.get(row.method, row.method), "scenario": row.scenario,
             "objects": row.object_set, "network": row.network, "views": row.views,
             "back-off limit (m)": row.back_off, "centre prior (m)": row.centre_prior,
+            "upright (deg)": row.upright,
             "seeds": seeds_text(row.seeds),
             "rounds": s["rounds"],
             "success rate (%)": f"{100 * s['success_rate']:.1f} "

@@ -256,7 +256,7 @@ def test_ours_tries_grasps_the_table_would_back_off_last(tmp_path):
     back_offs = {}
     limit_m = 0.02
     for limit in (limit_m, None):
-        method = make_method("ours", net=net, max_back_off_m=limit)
+        method = make_method("ours", net=net, max_back_off_m=limit, upright_deg=None)
         found = []
 
         def pick(world, gripper, body, cloud, basket, rng, method=method, found=found):
@@ -327,3 +327,24 @@ def test_centre_prior_tries_a_grasp_near_the_centroid_before_a_better_one_at_an_
         candidates, cloud) == [centre, end, far]
     with pytest.raises(ValueError, match="centre_sigma_m must be None or >= 0"):
         make_method("ours", net=net, centre_sigma_m=-0.01)
+
+
+def test_tilted_grasps_on_a_flat_box_succeed_more_often_turned_upright(tmp_path):
+    from mvlab.sim.urdf_set import urdf_object_set
+    from mvlab.views import viewpoint_setup
+
+    # 18 mm thick: no sphere view looks straight down on it, so its grasps come tilted
+    (tmp_path / "box").mkdir()
+    write_box_urdf(tmp_path / "box" / "box.urdf", "box", (0.10, 0.06, 0.018))
+    objects = urdf_object_set(tmp_path)
+    net = load_checkpoint(Path(compose_config().grasp_checkpoint))[0]
+    settings = EvalSettings(scenario="isolated", rounds=8, attempts_per_placement=1,
+                            record_frames=False)
+    successes = {}
+    for upright_deg in (None, 30.0):
+        picker = make_picker(make_method("ours_steepest", net=net, setup=viewpoint_setup("sphere"),
+                                         upright_deg=upright_deg))
+        attempts = [a for r in range(settings.round_count(1))
+                    for a in run_round(picker, "ours", objects, settings, 0, r).attempts]
+        successes[upright_deg] = sum(a["outcome"] == "success" for a in attempts)
+    assert successes[30.0] >= 7 and successes[30.0] > successes[None]

@@ -9,6 +9,7 @@ from mvlab.grasp.representation import (
     grasp_depth,
     grasp_to_world,
     metric_depth_image,
+    upright,
 )
 
 K = 64
@@ -88,3 +89,18 @@ def test_grasp_without_surface_is_nan_not_an_error() -> None:
 def test_bad_pose_is_rejected() -> None:
     with pytest.raises(ValueError, match="cam_to_world"):
         grasp_to_world(Grasp2D(3.0, 3.0, 0.0, 5.0), np.eye(3), PIXEL_M, np.zeros((K, K)))
+
+
+def test_upright_turns_a_near_vertical_approach_straight_down_and_keeps_the_closing_heading():
+    down = Rotation.from_euler("x", np.pi)  # approach -Z, closing +X
+    tilted = (Rotation.from_euler("z", 0.7) * Rotation.from_euler("y", np.radians(20))
+              * down).as_matrix()
+    turned = upright(tilted, 30.0)
+    np.testing.assert_allclose(turned[:, 2], [0.0, 0.0, -1.0], atol=1e-12)
+    assert abs(turned[2, 0]) < 1e-12  # the closing axis is horizontal
+    heading = tilted[:2, 0] / np.linalg.norm(tilted[:2, 0])
+    np.testing.assert_allclose(turned[:2, 0], heading, atol=1e-12)
+    np.testing.assert_allclose(turned @ turned.T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(turned) == pytest.approx(1.0)
+    steep = (Rotation.from_euler("y", np.radians(40)) * down).as_matrix()
+    np.testing.assert_array_equal(upright(steep, 30.0), steep)  # beyond the limit: unchanged

@@ -15,9 +15,11 @@ Methods (``make_method``):
   ``GraspSettings.grasp_depth_m`` further along the approach), opened at least as wide as the
   observed cloud needs (``clearing_width``), a descending grasp backed off until the gripper
   at that opening clears the table (``mvlab.sim.gripper.clear_of_floor``), and tried in order
-  of quality (weighted by a centre prior, ``centre_sigma_m``) until one is feasible (``mvlab.sim.feasibility``: observed points between the
-  fingers, the open gripper free); the next view only when none is. Grasps the table pushes
-  back by more than ``max_back_off_m`` wait until every view's others were tried.
+  of quality (weighted by a centre prior, ``centre_sigma_m``; a grasp within ``upright_deg``
+  of straight down turned to approach straight down) until one is feasible
+  (``mvlab.sim.feasibility``: observed points between the fingers, the open gripper free); the
+  next view only when none is. Grasps the table pushes back by more than ``max_back_off_m``
+  wait until every view's others were tried.
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
 * ``ours_random``: the same on the setup's views in a random order (a random feasible view).
 * ``ours_steepest``: the same on the setup's views in order of the steepest approach (most
@@ -46,7 +48,7 @@ from scipy.spatial.transform import Rotation
 from mvlab.grasp.antipodal import AntipodalSettings, antipodal_3d_grasps, antipodal_grasps
 from mvlab.grasp.decode import DecodeSettings, decode_grasps
 from mvlab.grasp.inference import predict_grasp_maps
-from mvlab.grasp.representation import Grasp2D, Grasp6D, grasp_to_world, metric_depth_image
+from mvlab.grasp.representation import Grasp2D, Grasp6D, grasp_to_world, metric_depth_image, upright
 from mvlab.models.grasp_net import GraspNet
 from mvlab.record.schemas import GRASP_QUALITY_TOPIC, GRASP_VIEW_TOPIC
 from mvlab.sim.feasibility import MAX_APPROACH_UP, clearing_width, placement_check
@@ -75,6 +77,8 @@ MAX_BACK_OFF_M = 0.02
 """Default back-off (metres) beyond which a network method's grasp waits for a second pass."""
 CENTRE_SIGMA_M = 0.03
 """Default width (metres) of the network methods' centre prior (``NetworkGraspMethod``)."""
+UPRIGHT_DEG = 30.0
+"""Default tilt (degrees) within which a network grasp is executed straight down."""
 
 
 @dataclass(frozen=True)
@@ -179,6 +183,14 @@ class NetworkGraspMethod:
     YCB, ours_steepest, 10 rounds: none 73.7 %, 3 cm 77.8, 6 cm 75.9, 10 cm 75.4; with the
     carry centring the held object, none 77.0 %, 3 cm 80.3); held-out seed 1: none 77.2 %, 3 cm
     79.7 (README "Grasp evaluation").
+
+    upright_deg: a grasp whose approach is within this many degrees of straight down is executed
+    straight down, turned about its pads' centre (None: as its view has it). No view of the
+    sphere setup looks along an object axis, so a flat object's grasps come tilted by about
+    22.5 degrees; tilted, the lower finger meets the table first and the back-off lifts the
+    pads above a thin object. Measured (ours_steepest, seed 0, 1 placement of each held-out
+    library instance): none 45.8 % (76/166), 30 degrees 56.8 % (84/148); isolated YCB, 10
+    placements per object: 80.3 % and 80.8 %.
     """
 
     name: str
@@ -189,13 +201,13 @@ class NetworkGraspMethod:
     max_approach_up: float = MAX_APPROACH_UP
     max_back_off_m: float | None = MAX_BACK_OFF_M
     centre_sigma_m: float | None = CENTRE_SIGMA_M
+    upright_deg: float | None = UPRIGHT_DEG
 
     def __post_init__(self) -> None:
-        for name in ("max_back_off_m", "centre_sigma_m"):
+        for name in ("max_back_off_m", "centre_sigma_m", "upright_deg"):
             value = getattr(self, name)
             if value is not None and not value >= 0:
-                raise ValueError(f"{self.name}: {name} must be None or >= 0 metres, "
-                                 f"got {value}")
+                raise ValueError(f"{self.name}: {name} must be None or >= 0, got {value}")
         self.net.eval()
 
     def prior_order(self, candidates: list[LiftedGrasp], cloud: np.ndarray) -> list[LiftedGrasp]:
@@ -221,7 +233,8 @@ class NetworkGraspMethod:
             for index in order:
                 if index not in lifted:
                     grasps, quality = lift_view_grasps(self.net, self.decode, self.execution,
-                                                       world, gripper, batch, index, cloud, keep)
+                                                       world, gripper, batch, index, cloud, keep,
+                                                       self.upright_deg)
                     lifted[index] = self.prior_order(grasps, cloud), quality
                 candidates, quality = lifted[index]
                 for c in candidates:
@@ -317,13 +330,15 @@ class FeasibleGrasp(NamedTuple):
 
 def lift_view_grasps(net: GraspNet, decode: DecodeSettings, execution: GraspSettings,
                      world: World, gripper: Gripper, batch: ViewBatch, index: int,
-                     cloud: np.ndarray, keep: np.ndarray | None = None
-                     ) -> tuple[list[LiftedGrasp], np.ndarray]:
+                     cloud: np.ndarray, keep: np.ndarray | None = None,
+                     upright_deg: float | None = None) -> tuple[list[LiftedGrasp], np.ndarray]:
     """The network's decoded grasps of view ``index`` in order of quality, lifted to the world
-    (nearest visible surface, ``execution.grasp_depth_m`` further along the approach), opened at
-    least as wide as the target's observed cloud (N, 3) needs and backed off the table only as
-    far as that opening needs; with the view's Q map (k, k). ``keep`` (k, k) bool: pixels where
-    grasps may lie (None: all)."""
+    (nearest visible surface, ``execution.grasp_depth_m`` further along the approach), turned
+    to approach straight down about that point where their approach is within ``upright_deg``
+    of it (None: as the view has it; ``mvlab.grasp.representation.upright``), opened at least as
+    wide as the target's observed cloud (N, 3) needs and backed off the table only as far as
+    that opening needs; with the view's Q map (k, k). ``keep`` (k, k) bool: pixels where grasps
+    may lie (None: all)."""
     maps, _ = predict_grasp_maps(net, batch.depth[index : index + 1])
     view_maps = maps[0] if keep is None else replace(maps[0], quality=maps[0].quality * keep)
     depth_m = metric_depth_image(batch.depth[index],
@@ -337,6 +352,10 @@ def lift_view_grasps(net: GraspNet, decode: DecodeSettings, execution: GraspSett
             continue
         rotation = Rotation.from_quat(world_grasp.quaternion).as_matrix()
         deep = world_grasp.position + execution.grasp_depth_m * rotation[:, 2]
+        if upright_deg is not None:
+            rotation = upright(rotation, upright_deg)
+            world_grasp = replace(world_grasp,
+                                  quaternion=Rotation.from_matrix(rotation).as_quat())
         # a predicted width can fall short of what the observed cloud needs
         width = max(world_grasp.width,
                     clearing_width(cloud, deep, world_grasp.quaternion, geometry))
@@ -433,7 +452,8 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
                 max_approach_up: float = MAX_APPROACH_UP,
                 antipodal: AntipodalSettings | None = None,
                 max_back_off_m: float | None = MAX_BACK_OFF_M,
-                centre_sigma_m: float | None = CENTRE_SIGMA_M) -> GraspMethod:
+                centre_sigma_m: float | None = CENTRE_SIGMA_M,
+                upright_deg: float | None = UPRIGHT_DEG) -> GraspMethod:
     """ours | ours_topdown | ours_random | antipodal | antipodal_3d | scene_topdown (see the
     module docstring).
 
@@ -441,8 +461,8 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
     projection / decode default to the orthographic setup, the default projection and
     DecodeSettings(top_k=TOP_K); execution is the GraspSettings
     the picker executes with (its width margin and pre-grasp distance shape the check);
-    max_back_off_m / centre_sigma_m: the network methods' back-off limit and centre prior
-    (``NetworkGraspMethod``).
+    max_back_off_m / centre_sigma_m / upright_deg: the network methods' back-off limit, centre
+    prior and upright turn (``NetworkGraspMethod``).
     """
     execution = execution or GraspSettings()
     if name in ANALYTIC:
@@ -461,10 +481,10 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
                                 projection=projection or ProjectionSettings(),
                                 decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
                                 max_approach_up=max_approach_up, max_back_off_m=max_back_off_m,
-                                centre_sigma_m=centre_sigma_m)
+                                centre_sigma_m=centre_sigma_m, upright_deg=upright_deg)
     return ViewGraspMethod(
         name=name, net=net, setup=setup or OrthographicSetup(), views=views[name],
         projection=projection or ProjectionSettings(),
         decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
         max_approach_up=max_approach_up, max_back_off_m=max_back_off_m,
-        centre_sigma_m=centre_sigma_m)
+        centre_sigma_m=centre_sigma_m, upright_deg=upright_deg)

@@ -187,3 +187,17 @@ def grasp_to_world(
         width=float(grasp.width * pixel_size_m),
         quality=float(grasp.quality),
     )
+
+
+def upright(rotation: np.ndarray, max_tilt_deg: float) -> np.ndarray:
+    """A grasp rotation (3, 3; columns: closing X, Y, approach Z in the world) turned to approach
+    straight down (world -Z) when its approach is within ``max_tilt_deg`` of it, the closing axis
+    projected onto the horizontal plane; any other rotation (and a closing axis within a degree
+    of vertical) is returned as it is."""
+    rotation = np.asarray(rotation, dtype=np.float64)
+    closing = rotation[:, 0] * [1.0, 1.0, 0.0]
+    if -rotation[2, 2] < np.cos(np.radians(max_tilt_deg)) or np.linalg.norm(closing) < 0.017:
+        return rotation
+    closing /= np.linalg.norm(closing)
+    down = np.array([0.0, 0.0, -1.0])
+    return np.stack([closing, np.cross(down, closing), down], axis=1)

@@ -321,7 +321,9 @@ class GraspEvalTask:
     network methods try grasps the table backs off by more (metres) only after the others of
     every view (null: in the order they come; mvlab/episodes/picking.py); centre_sigma_m: the
     network methods' centre prior, a view's grasps tried by quality x a Gaussian (metres) of
-    their distance from the object cloud's centroid (null: quality alone); record_frames: log
+    their distance from the object cloud's centroid (null: quality alone); upright_deg: network
+    grasps within this tilt (degrees) of straight down are executed straight down (null: as
+    their view has them); record_frames: log
     the camera frame and object clouds at every decision.
     """
 
@@ -340,6 +342,7 @@ class GraspEvalTask:
     max_approach_up: float = 0.0
     max_back_off_m: float | None = 0.02
     centre_sigma_m: float | None = 0.03
+    upright_deg: float | None = 30.0
     record_frames: bool = True
     progress: bool = True
 
