@@ -358,9 +358,8 @@ class ClearTableTask:
     name order); teach_views: views of other instances the user teaches each category with;
     ask_below: the robot asks when its confidence (posterior margin of the top two categories,
     [0, 1]) is below it; method: the grasp method (``mvlab.episodes.picking``; default
-    ours_steepest, which cleared 33 of 50 objects where ours cleared fewer, README "Clear the
-    table"); grasp_views:
-    its viewpoint setup (default sphere: the views the shipped network was trained on;
+    ours_steepest, which cleared 34 of 50 objects in session 8, ours 31 in session 7, README
+    "Clear the table"); grasp_views: its viewpoint setup (default sphere: the views the shipped network was trained on;
     orthographic: the paper's; recognition uses ``views``).
     """
 
