@@ -359,8 +359,8 @@ class ClearTableTask:
     ask_below: the robot asks when its confidence (posterior margin of the top two categories,
     [0, 1]) is below it; method: the grasp method (``mvlab.episodes.picking``; default
     ours_steepest, which cleared 34 of 50 objects in session 8, ours 31 in session 7, README
-    "Clear the table"); grasp_views: its viewpoint setup (default sphere: the views the shipped network was trained on;
-    orthographic: the paper's; recognition uses ``views``).
+    "Clear the table"); grasp_views: its viewpoint setup (default sphere: the views the shipped
+    network was trained on; orthographic: the paper's; recognition uses ``views``).
     """
 
     name: str = "clear_table"
