@@ -237,22 +237,28 @@ def test_network_attempts_record_their_grasp_view_and_q_map(box_root, tmp_path):
         np.testing.assert_allclose(maps[t].value, predicted.quality, atol=1e-6)
 
 
+def _one_box(tmp_path: Path, size_m: tuple[float, float, float], rounds: int):
+    """A one-box object set, the shipped network and isolated settings with one attempt."""
+    from mvlab.sim.urdf_set import urdf_object_set
+
+    (tmp_path / "box").mkdir()
+    write_box_urdf(tmp_path / "box" / "box.urdf", "box", size_m)
+    net = load_checkpoint(Path(compose_config().grasp_checkpoint))[0]
+    settings = EvalSettings(scenario="isolated", rounds=rounds, attempts_per_placement=1,
+                            record_frames=False)
+    return urdf_object_set(tmp_path), net, settings
+
+
 def test_ours_tries_grasps_the_table_would_back_off_last(tmp_path):
     from scipy.spatial.transform import Rotation
 
     from mvlab.grasp.representation import Grasp2D, grasp_to_world, metric_depth_image
-    from mvlab.sim.urdf_set import urdf_object_set
     from mvlab.views import grasp_views
     from mvlab.views.frame import local_reference_frame
 
     # the sphere setup's views are all tilted 22.5 degrees or more from the object's axes: low
     # grasps on the box must back off from the table, some by more than the limit
-    (tmp_path / "box").mkdir()
-    write_box_urdf(tmp_path / "box" / "box.urdf", "box", (0.08, 0.05, 0.06))
-    objects = urdf_object_set(tmp_path)
-    net = load_checkpoint(Path(compose_config().grasp_checkpoint))[0]
-    settings = EvalSettings(scenario="isolated", rounds=6, attempts_per_placement=1,
-                            record_frames=False)
+    objects, net, settings = _one_box(tmp_path, (0.08, 0.05, 0.06), rounds=6)
     back_offs = {}
     limit_m = 0.02
     for limit in (limit_m, None):
@@ -330,16 +336,10 @@ def test_centre_prior_tries_a_grasp_near_the_centroid_before_a_better_one_at_an_
 
 
 def test_tilted_grasps_on_a_flat_box_succeed_more_often_turned_upright(tmp_path):
-    from mvlab.sim.urdf_set import urdf_object_set
     from mvlab.views import viewpoint_setup
 
     # 18 mm thick: no sphere view looks straight down on it, so its grasps come tilted
-    (tmp_path / "box").mkdir()
-    write_box_urdf(tmp_path / "box" / "box.urdf", "box", (0.10, 0.06, 0.018))
-    objects = urdf_object_set(tmp_path)
-    net = load_checkpoint(Path(compose_config().grasp_checkpoint))[0]
-    settings = EvalSettings(scenario="isolated", rounds=8, attempts_per_placement=1,
-                            record_frames=False)
+    objects, net, settings = _one_box(tmp_path, (0.10, 0.06, 0.018), rounds=8)
     successes = {}
     for upright_deg in (None, 30.0):
         picker = make_picker(make_method("ours_steepest", net=net, setup=viewpoint_setup("sphere"),
