@@ -121,6 +121,38 @@ def test_width_and_angle_errors_off_the_positive_pixels_change_nothing() -> None
     assert grasp_loss(_output(on_grasp), torch.from_numpy(targets), depth, 0.0).item() > 1e-3
 
 
+def test_the_quality_weight_scales_the_quality_term_alone() -> None:
+    targets = draw_grasp_maps([Grasp2D(16.0, 16.0, 0.3, 12.0)], (32, 32), 24.0).stack()[None]
+    depth = torch.zeros(1, 1, 32, 32)
+    quality_off, angle_off = targets.copy(), targets.copy()
+    quality_off[0, 0, 3, 3] = 0.8  # a quality error on the background
+    angle_off[0, 1, 16, 16] = -1.0  # an angle error on the grasp
+    def loss(maps, weight):
+        return grasp_loss(_output(maps), torch.from_numpy(targets), depth, 0.0, weight).item()
+    assert loss(quality_off, 30.0) == pytest.approx(30.0 * loss(quality_off, 1.0), rel=1e-5)
+    assert loss(quality_off, 1.0) > 0
+    assert loss(angle_off, 30.0) == pytest.approx(loss(angle_off, 1.0), rel=1e-6)
+
+
+def test_with_a_weight_average_the_averaged_weights_are_kept() -> None:
+    samples = synthetic_blob_samples(60, 32, np.random.default_rng(3))
+    config = GraspNetConfig(max_width_px=24.0)
+    initial = build_grasp_net(config, seed=0).state_dict()
+    moved = {}
+    for decay in (None, 0.999999):
+        model = build_grasp_net(config, seed=0)
+        train_grasp_net(model, samples, TrainingSettings(epochs=2, batch_size=4, augment=None,
+                                                         ema_decay=decay, progress=False))
+        weight = "encoder.0.0.weight"
+        moved[decay] = (model.state_dict()[weight] - initial[weight]).abs().max().item()
+    # 24 Adam steps of at most ~1e-3 each; the average starts at the first step's weights and
+    # hardly leaves them
+    assert moved[None] > 5e-3
+    assert moved[0.999999] < 1.5e-3
+    with pytest.raises(ValueError, match="ema_decay"):
+        TrainingSettings(ema_decay=1.0)
+
+
 def _binned_output(targets: np.ndarray) -> GraspNetOutput:
     """An angle-binned network output whose bin maps are the given (N, 2K, H, W)."""
     t = torch.from_numpy(targets.astype(np.float32))

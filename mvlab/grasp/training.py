@@ -1,18 +1,23 @@
 """Training the grasp autoencoder on in-memory labelled views (paper V-B).
 
-Loss: Huber (delta 1) on the quality map over every pixel, plus Huber on cos 2phi, sin 2phi and
-width averaged over the positive pixels only (quality target > 0: elsewhere there is no angle or
-width to learn, and a zero target there would pull the widths to 0), plus
+Loss: ``quality_weight`` times Huber (delta 1) on the quality map averaged over every pixel,
+plus Huber on cos 2phi, sin 2phi and width averaged over the positive pixels only (quality
+target > 0: elsewhere there is no angle or width to learn, and a zero target there would pull
+the widths to 0), plus
 ``reconstruction_weight`` times Huber on the reconstructed depth. An angle-binned network
 (``GraspNetConfig.angle_bins``) has a quality and a width map per closing-angle bin instead: the
-quality loss summed over the bins, the width loss over the positive (pixel, bin) pairs. Adam,
+quality loss summed over the bins (times ``quality_weight``), the width loss over the positive
+(pixel, bin) pairs. Positives cover about 1.5 % of a grasp view's pixels, so with weight 1 the
+quality term is some 100 times smaller than the angle terms and barely trained. Adam,
 learning rate 1e-3, batch 16 by default. The train / validation (/ test) split keeps each
 object's views on one side (``split_indices``); it, the shuffling, the augmentation and torch's
 initial state all follow from one seed. Validation reports the loss and two top-1 rectangle-
 metric success rates: against any positive rectangle of the view with jaw = width / 2 (GG-CNN,
-GR-ConvNet) and the strict one with the fixed jaw ``jaw_px``. The weights of the epoch with the
-best validation success rate (jaw = width / 2; ties: the earlier) are kept, and an optional
-held-out test split is scored once, with those weights.
+GR-ConvNet) and the strict one with the fixed jaw ``jaw_px``. With ``ema_decay`` the weights
+validated and kept are an exponential moving average of the trained ones (updated every step,
+batch-norm statistics included), which swing less from epoch to epoch. The weights of the
+epoch with the best validation success rate (jaw = width / 2; ties: the earlier) are kept, and
+an optional held-out test split is scored once, with those weights.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 from torch.nn import functional as F
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
 from mvlab.grasp.augment import AugmentSettings, random_augmentation
 from mvlab.grasp.decode import DecodeSettings, decode_grasps
@@ -45,13 +51,17 @@ class TrainingSettings:
     (``mvlab.grasp.maps``; None: every positive is 1), ``spot_px`` the square marked around a
     positive's centre (None: the GG-CNN rectangle's centre third x jaw); ``lr_schedule``:
     "cosine" decays the learning rate to zero over the epochs (steadier late epochs for model
-    selection), "constant" keeps it."""
+    selection), "constant" keeps it; ``quality_weight`` scales the quality loss (see the module
+    docstring); ``ema_decay`` (None: off) the per-step decay of the averaged weights that are
+    validated and kept."""
 
     epochs: int = 50
     batch_size: int = 16
     learning_rate: float = 1e-3
     lr_schedule: str = "constant"
     reconstruction_weight: float = 1.0
+    quality_weight: float = 1.0
+    ema_decay: float | None = None
     val_fraction: float = 0.2
     test_fraction: float = 0.0
     seed: int = 0
@@ -65,8 +75,12 @@ class TrainingSettings:
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 1:
             raise ValueError("TrainingSettings: epochs and batch_size must be >= 1")
-        if self.learning_rate <= 0 or self.reconstruction_weight < 0:
-            raise ValueError("TrainingSettings: learning_rate > 0, reconstruction_weight >= 0")
+        if self.learning_rate <= 0 or self.reconstruction_weight < 0 or self.quality_weight <= 0:
+            raise ValueError("TrainingSettings: learning_rate > 0, reconstruction_weight >= 0 "
+                             "and quality_weight > 0")
+        if self.ema_decay is not None and not 0 < self.ema_decay < 1:
+            raise ValueError(f"TrainingSettings.ema_decay must be None or in (0, 1), got "
+                             f"{self.ema_decay}")
         if self.lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"TrainingSettings.lr_schedule must be one of {LR_SCHEDULES}, "
                              f"got {self.lr_schedule!r}")
@@ -106,17 +120,19 @@ def grasp_loss(
     target_maps: torch.Tensor,
     target_depth: torch.Tensor,
     reconstruction_weight: float,
+    quality_weight: float = 1.0,
 ) -> torch.Tensor:
-    """Quality loss over all pixels + angle and width losses over positive pixels (targets
-    (N, 4, H, W); with angle bins (N, 2K, H, W) as ``draw_binned_maps`` stacks them: see the
-    module docstring) + the weighted reconstruction term."""
+    """Weighted quality loss over all pixels + angle and width losses over positive pixels
+    (targets (N, 4, H, W); with angle bins (N, 2K, H, W) as ``draw_binned_maps`` stacks them:
+    see the module docstring) + the weighted reconstruction term."""
     if output.bin_quality is not None:
-        map_loss = _binned_map_loss(output, target_maps)
+        map_loss = _binned_map_loss(output, target_maps, quality_weight)
     else:
         maps = output.maps()
         positive = (target_maps[:, 0] > 0).to(maps.dtype)
         count = positive.sum().clamp(min=1.0)
-        map_loss = F.huber_loss(maps[:, 0], target_maps[:, 0], delta=HUBER_DELTA)
+        map_loss = quality_weight * F.huber_loss(maps[:, 0], target_maps[:, 0],
+                                                 delta=HUBER_DELTA)
         for i in (1, 2, 3):
             error = F.huber_loss(maps[:, i], target_maps[:, i], delta=HUBER_DELTA,
                                  reduction="none")
@@ -127,16 +143,17 @@ def grasp_loss(
     return map_loss + reconstruction_weight * recon
 
 
-def _binned_map_loss(output: GraspNetOutput, target_maps: torch.Tensor) -> torch.Tensor:
-    """Quality loss summed over the bins (averaged over pixels) + width loss over the positive
-    (pixel, bin) pairs."""
+def _binned_map_loss(output: GraspNetOutput, target_maps: torch.Tensor,
+                     quality_weight: float) -> torch.Tensor:
+    """Weighted quality loss summed over the bins (averaged over pixels) + width loss over the
+    positive (pixel, bin) pairs."""
     bins = output.bin_quality.shape[1]
     target_quality, target_width = target_maps[:, :bins], target_maps[:, bins:]
     quality = F.huber_loss(output.bin_quality, target_quality, delta=HUBER_DELTA,
                            reduction="none").sum(dim=1).mean()
     positive = (target_quality > 0).to(target_maps.dtype)
     width = F.huber_loss(output.bin_width, target_width, delta=HUBER_DELTA, reduction="none")
-    return quality + (width * positive).sum() / positive.sum().clamp(min=1.0)
+    return quality_weight * quality + (width * positive).sum() / positive.sum().clamp(min=1.0)
 
 
 def _batch_tensors(
@@ -173,7 +190,8 @@ def validate(
         for start in range(0, len(depth), settings.batch_size):
             chunk = slice(start, start + settings.batch_size)
             out = model(depth[chunk])
-            loss = grasp_loss(out, targets[chunk], depth[chunk], settings.reconstruction_weight)
+            loss = grasp_loss(out, targets[chunk], depth[chunk], settings.reconstruction_weight,
+                              settings.quality_weight)
             loss_sum += loss.item() * len(out.quality)
             maps += [GraspMaps.from_stack(m) for m in out.maps().numpy()]
     top1 = [next(iter(decode_grasps(m, max_width, settings.decode)), None) for m in maps]
@@ -205,6 +223,9 @@ def train_grasp_net(
     optimiser = torch.optim.Adam(model.parameters(), lr=settings.learning_rate)
     schedule = (torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=settings.epochs)
                 if settings.lr_schedule == "cosine" else None)
+    averaged = None if settings.ema_decay is None else AveragedModel(
+        model, multi_avg_fn=get_ema_multi_avg_fn(settings.ema_decay), use_buffers=True)
+    kept = model if averaged is None else averaged.module  # the weights validated and kept
     val_samples = [samples[i] for i in val_idx]
     train_losses: list[float] = []
     val_losses: list[float] = []
@@ -232,21 +253,24 @@ def train_grasp_net(
                 settings,
                 model.config.angle_bins,
             )
-            loss = grasp_loss(model(depth), targets, depth, settings.reconstruction_weight)
+            loss = grasp_loss(model(depth), targets, depth, settings.reconstruction_weight,
+                              settings.quality_weight)
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
+            if averaged is not None:
+                averaged.update_parameters(model)
             total += loss.item() * len(batch)
         if schedule is not None:
             schedule.step()
-        val_loss, val_rate, strict_rate = validate(model, val_samples, settings)
+        val_loss, val_rate, strict_rate = validate(kept, val_samples, settings)
         train_losses.append(total / len(order))
         val_losses.append(val_loss)
         val_rates.append(val_rate)
         strict_rates.append(strict_rate)
         if best_state is None or val_rate > val_rates[best_epoch]:
             best_epoch = len(val_rates) - 1
-            best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+            best_state = {k: v.detach().clone() for k, v in kept.state_dict().items()}
         epochs.set_postfix(train=f"{train_losses[-1]:.4f}", val=f"{val_loss:.4f}", success=val_rate)
     model.load_state_dict(best_state)
     test: dict[str, float | int] = {"test_size": len(test_idx)}
