@@ -42,7 +42,9 @@ grasp-model: $(STAMP)
 	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_stop=96 & \
 	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_start=100 task.shard_stop=160 & \
 	wait
-	$(BIN)/mvlab task=train_grasp views=sphere task.epochs=20 task.learning_rate=0.001 task.skip_connections=true torch_threads=1 task.output=mvlab/models/weights/grasp_net.pt
+	$(BIN)/mvlab task=train_grasp views=sphere task.epochs=20 task.learning_rate=0.001 task.skip_connections=true \
+		task.quality_weight=30 task.ema_decay=0.99 task.max_rotation_deg=0 torch_threads=1 \
+		task.output=mvlab/models/weights/grasp_net.pt
 
 # The grasp evaluation table of the README (paper Table III plus pile and clutter rows): every
 # method x scenario on the YCB set, the default sphere grasp views (task.grasp_views, the views

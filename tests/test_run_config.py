@@ -103,3 +103,17 @@ def test_a_source_the_task_does_not_read_is_a_settings_error(overrides, message)
     with pytest.raises(SettingsError) as err:
         check_settings(_compose(*overrides))
     assert str(err.value) == message
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ("task.ema_decay=1.0", "task.ema_decay=1.0: must be null (off) or in (0, 1)"),
+    ("task.max_rotation_deg=-5", "task.max_rotation_deg=-5.0: must be in [0.0, 180.0]"),
+    ("task.quality_weight=0", "task.quality_weight=0.0: must be > 0"),
+])
+def test_a_training_setting_that_cannot_work_is_a_settings_error(override, message):
+    from mvlab.run.validate import SettingsError, check_settings
+
+    with pytest.raises(SettingsError) as err:
+        check_settings(_compose("task=train_grasp", override))
+    assert str(err.value) == message
+    check_settings(_compose("task=train_grasp", "task.ema_decay=null"))

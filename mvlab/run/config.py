@@ -262,15 +262,16 @@ class TrainGraspTask:
     lr_schedule: str = "constant"  # or cosine (mvlab.grasp.training.TrainingSettings)
     reconstruction_weight: float = 1.0
     # scales the quality loss (mvlab.grasp.training: positives are ~1.5 % of a view's pixels)
-    quality_weight: float = 1.0
+    quality_weight: float = 30.0
     # per-step decay of the weight average validated and kept (None: the trained weights)
-    ema_decay: float | None = None
+    ema_decay: float | None = 0.99
     val_fraction: float = 0.2
     test_fraction: float = 0.1
     augment: bool = True
-    # the augmentation's largest rotation of a view, degrees (grasp views are in the object's
-    # PCA frame, so their grasps' angles are mostly along the image axes)
-    max_rotation_deg: float = 180.0
+    # the augmentation's largest rotation of a view, degrees: grasp views are in the object's
+    # PCA frame, so their grasps' angles lie mostly along the image axes, and a network trained
+    # on every rotation of them learns the angle far worse (README "Shipped checkpoint")
+    max_rotation_deg: float = 0.0
     min_positives: int = 1
     # unexecuted labels scoring >= min_score are positives while the score's precision on the
     # executed ones at that threshold is >= min_precision (mvlab.grasp.dataset)

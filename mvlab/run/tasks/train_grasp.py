@@ -41,6 +41,22 @@ def data_source(cfg: DictConfig, ctx: RunContext) -> Path:
     return Path(data).expanduser()
 
 
+def validate(cfg: DictConfig) -> None:
+    """SettingsError for an optimisation setting that cannot work (run before any work)."""
+    from mvlab.run.validate import SettingsError, at_least, in_range
+
+    at_least(cfg, "task.epochs", 1)
+    at_least(cfg, "task.batch_size", 1)
+    in_range(cfg, "task.max_rotation_deg", 0.0, 180.0)
+    for key in ("task.learning_rate", "task.quality_weight"):
+        value = OmegaConf.select(cfg, key)
+        if value is None or not value > 0:
+            raise SettingsError(key, value, "must be > 0")
+    decay = OmegaConf.select(cfg, "task.ema_decay")
+    if decay is not None and not 0 < decay < 1:
+        raise SettingsError("task.ema_decay", decay, "must be null (off) or in (0, 1)")
+
+
 def run(cfg: DictConfig, ctx: RunContext) -> dict:
     import numpy as np
     import torch
