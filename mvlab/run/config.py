@@ -366,9 +366,11 @@ class ClearTableTask:
     name order); teach_views: views of other instances the user teaches each category with;
     ask_below: the robot asks when its confidence (posterior margin of the top two categories,
     [0, 1]) is below it; method: the grasp method (``mvlab.episodes.picking``; default
-    ours_steepest, which cleared 34 of 50 objects in session 8, ours 31 in session 7, README
+    ours_steepest, which cleared 36 of 50 objects in session 9, ours 31 in session 7, README
     "Clear the table"); grasp_views: its viewpoint setup (default sphere: the views the shipped
-    network was trained on; orthographic: the paper's; recognition uses ``views``).
+    network was trained on; orthographic: the paper's; recognition uses ``views``);
+    max_back_off_m, centre_sigma_m, upright_deg: the network methods' back-off limit, centre
+    prior and upright turn, as for grasp_eval.
     """
 
     name: str = "clear_table"
@@ -381,6 +383,9 @@ class ClearTableTask:
     rounds: int = 1
     method: str = "ours_steepest"
     grasp_views: ViewSetupName = ViewSetupName.sphere
+    max_back_off_m: float | None = 0.02
+    centre_sigma_m: float | None = 0.03
+    upright_deg: float | None = 30.0
     object_set: str = "synthetic"
     representation: RepresentationName = RepresentationName.learned
     alpha: float = 1e-6  # as for open_ended

@@ -149,7 +149,10 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     dataset = dataset_source(cfg, ctx) if synthetic else None
     categories = sorted({c for c, _, _ in dataset.labels()}) if synthetic else None
     pipeline = pipeline_of(cfg)
-    method = grasp_method(cfg, str(t.method), setup=viewpoint_setup(t.grasp_views.value))
+    options = {key: None if t[key] is None else float(t[key])
+               for key in ("max_back_off_m", "centre_sigma_m", "upright_deg")}
+    method = grasp_method(cfg, str(t.method), setup=viewpoint_setup(t.grasp_views.value),
+                          **options)
     geometry = gripper_geometry(cfg)
     replayed = None
     if cfg.source.kind.value == "replay":
