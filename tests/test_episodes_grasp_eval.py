@@ -335,16 +335,24 @@ def test_centre_prior_tries_a_grasp_near_the_centroid_before_a_better_one_at_an_
         make_method("ours", net=net, centre_sigma_m=-0.01)
 
 
-def test_tilted_grasps_on_a_flat_box_succeed_more_often_turned_upright(tmp_path):
+def test_near_vertical_grasps_on_a_flat_box_are_executed_straight_down_and_hold(tmp_path):
+    from scipy.spatial.transform import Rotation
+
     from mvlab.views import viewpoint_setup
 
-    # 18 mm thick: no sphere view looks straight down on it, so its grasps come tilted
+    # 18 mm thick: no sphere view looks straight down on it, so its grasps come tilted (with
+    # the session-8 network 5 of 8 held tilted, 8 of 8 turned upright; the session-9 one holds
+    # both ways)
     objects, net, settings = _one_box(tmp_path, (0.10, 0.06, 0.018), rounds=8)
-    successes = {}
+    tilts, successes = {}, {}
     for upright_deg in (None, 30.0):
         picker = make_picker(make_method("ours_steepest", net=net, setup=viewpoint_setup("sphere"),
                                          upright_deg=upright_deg))
         attempts = [a for r in range(settings.round_count(1))
                     for a in run_round(picker, "ours", objects, settings, 0, r).attempts]
+        approach = [Rotation.from_quat(a["pose"]["orientation"]).as_matrix()[:, 2]
+                    for a in attempts]
+        tilts[upright_deg] = [np.degrees(np.arccos(-z[2])) for z in approach]
         successes[upright_deg] = sum(a["outcome"] == "success" for a in attempts)
-    assert successes[30.0] >= 7 and successes[30.0] > successes[None]
+    assert min(tilts[None]) > 10 and max(tilts[30.0]) < 0.5
+    assert successes[30.0] >= 7
