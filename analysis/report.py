@@ -14,7 +14,9 @@ A root that does not exist, a run that did not finish (summary status not ``ok``
 read, and a section without runs are each one line of output (and of report.md), not an error.
 ``--readme`` rewrites each ``<!-- report:NAME -->`` ... ``<!-- /report:NAME -->`` block of that
 file with the same section (figure links made relative to it); blocks whose section has no
-runs stay as they are.
+runs stay as they are, and so do blocks whose new tables would have fewer rows than they have
+(a partial sweep under a root would otherwise drop the other rows silently) unless
+``--allow-fewer-rows``; each kept block is one line of output.
 """
 
 from __future__ import annotations
@@ -370,23 +372,40 @@ def build_report(roots: list[Path], out: Path, command: str) -> tuple[list[Secti
     return sections, notes
 
 
-def update_readme(readme: Path, sections: list[Section], figure_dir: Path,
-                  command: str) -> tuple[list[str], list[str]]:
-    """Replace each ``report:NAME`` block of ``readme`` that has a section; returns the names
-    replaced and the names of the blocks kept as they were."""
+def table_rows(markdown: str) -> int:
+    """Rows of the markdown tables in ``markdown`` (header rows included, separators not)."""
+    return sum(1 for line in markdown.splitlines()
+               if line.startswith("|") and not re.fullmatch(r"\|[\s:|-]+\|?", line.strip()))
+
+
+def update_readme(readme: Path, sections: list[Section], figure_dir: Path, command: str,
+                  allow_fewer_rows: bool = False) -> tuple[list[str], list[str], list[str]]:
+    """Replace each ``report:NAME`` block of ``readme`` that has a section and, unless
+    ``allow_fewer_rows``, loses no table rows; returns the names replaced, the names of the
+    blocks kept as they were for want of runs, and one line per block kept for fewer rows."""
     text = readme.read_text()
     relative = Path(os.path.relpath(figure_dir, readme.parent)).as_posix()
-    replaced = []
+    replaced, shrunk = [], []
     for section in sections:
-        pattern = re.compile(rf"(<!-- report:{section.name} -->\n).*?(<!-- /report:"
+        pattern = re.compile(rf"(<!-- report:{section.name} -->\n)(.*?)(<!-- /report:"
                              rf"{section.name} -->)", re.DOTALL)
-        if pattern.search(text):
-            block = section_markdown(section, relative, command)
-            text = pattern.sub(lambda m, b=block: f"{m.group(1)}{b}\n{m.group(2)}", text)
-            replaced.append(section.name)
+        found = pattern.search(text)
+        if found is None:
+            continue
+        block = section_markdown(section, relative, command)
+        old, new = table_rows(found.group(2)), table_rows(block)
+        if new < old and not allow_fewer_rows:
+            shrunk.append(f"{shown(readme)}: block report:{section.name} kept as it was: these "
+                          f"runs give {new} table rows where it has {old} (a partial sweep?); "
+                          "--allow-fewer-rows replaces it")
+            continue
+        text = text[:found.start()] + f"{found.group(1)}{block}\n{found.group(3)}" + text[
+            found.end():]
+        replaced.append(section.name)
     readme.write_text(text)
-    kept = [name for name in re.findall(r"<!-- report:(\w+) -->", text) if name not in replaced]
-    return replaced, kept
+    kept = [name for name in re.findall(r"<!-- report:(\w+) -->", text)
+            if name not in replaced and not any(f"report:{name} " in line for line in shrunk)]
+    return replaced, kept, shrunk
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -394,6 +413,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("roots", nargs="+", type=Path, help="run or sweep directories")
     parser.add_argument("-o", "--output", type=Path, required=True, help="report directory")
     parser.add_argument("--readme", type=Path, help="rewrite this file's report:NAME blocks")
+    parser.add_argument("--allow-fewer-rows", action="store_true",
+                        help="replace a README block even where its tables lose rows")
     args = parser.parse_args(argv)
     command = shlex.join([".venv/bin/python", "-m", "analysis.report",
                           *(sys.argv[1:] if argv is None else argv)])
@@ -402,7 +423,10 @@ def main(argv: list[str] | None = None) -> None:
         print(note)
     print(f"wrote {shown(args.output / 'report.md')}: {', '.join(s.title for s in sections)}")
     if args.readme:
-        replaced, kept = update_readme(args.readme, sections, args.output, command)
+        replaced, kept, shrunk = update_readme(args.readme, sections, args.output, command,
+                                               args.allow_fewer_rows)
+        for line in shrunk:
+            print(line)
         for name in kept:
             print(f"{shown(args.readme)}: block report:{name} kept as it was (no runs for it)")
         print(f"updated {shown(args.readme)}: {', '.join(replaced) or 'no report blocks'}")

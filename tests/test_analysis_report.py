@@ -211,3 +211,24 @@ def test_a_figure_over_the_limit_is_brought_under_it(tmp_path):
     assert path.stat().st_size < MAX_FIGURE_BYTES
     with Image.open(path) as image:
         assert image.format == "PNG" and image.width >= 200
+
+
+def test_a_block_whose_tables_would_lose_rows_is_kept_unless_allowed(runs, tmp_path):
+    root, _ = runs
+    rows = "".join(f"| method {i} | 50.0 |\n" for i in range(40))  # more rows than these runs
+    readme = tmp_path / "README.md"
+    readme.write_text(f"<!-- report:grasping -->\n| method | isolated |\n|:--|:--|\n{rows}"
+                      "<!-- /report:grasping -->\n")
+    before = readme.read_text()
+    command = [sys.executable, "-m", "analysis.report", str(root / "grasp"), "-o",
+               str(tmp_path / "figures"), "--readme", str(readme)]
+    result = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert any(line.startswith(f"{readme}: block report:grasping kept as it was: these runs "
+                               "give ") and "where it has 41" in line
+               for line in result.stdout.splitlines())
+    assert readme.read_text() == before
+    result = subprocess.run([*command, "--allow-fewer-rows"], cwd=REPO, capture_output=True,
+                            text=True, timeout=300)
+    assert result.returncode == 0 and "method 39" not in readme.read_text()
+    assert "| Antipodal (analytic) " in readme.read_text()
