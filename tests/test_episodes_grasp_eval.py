@@ -352,7 +352,7 @@ def test_near_vertical_grasps_on_a_flat_box_are_executed_straight_down_and_hold(
                     for a in run_round(picker, "ours", objects, settings, 0, r).attempts]
         approach = [Rotation.from_quat(a["pose"]["orientation"]).as_matrix()[:, 2]
                     for a in attempts]
-        tilts[upright_deg] = [np.degrees(np.arccos(-z[2])) for z in approach]
+        tilts[upright_deg] = [np.degrees(np.arccos(np.clip(-z[2], -1.0, 1.0))) for z in approach]
         successes[upright_deg] = sum(a["outcome"] == "success" for a in attempts)
     assert min(tilts[None]) > 10 and max(tilts[30.0]) < 0.5
     assert successes[30.0] >= 7
