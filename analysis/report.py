@@ -385,7 +385,7 @@ def update_readme(readme: Path, sections: list[Section], figure_dir: Path, comma
     blocks kept as they were for want of runs, and one line per block kept for fewer rows."""
     text = readme.read_text()
     relative = Path(os.path.relpath(figure_dir, readme.parent)).as_posix()
-    replaced, shrunk = [], []
+    replaced, held, shrunk = [], [], []
     for section in sections:
         pattern = re.compile(rf"(<!-- report:{section.name} -->\n)(.*?)(<!-- /report:"
                              rf"{section.name} -->)", re.DOTALL)
@@ -398,13 +398,14 @@ def update_readme(readme: Path, sections: list[Section], figure_dir: Path, comma
             shrunk.append(f"{shown(readme)}: block report:{section.name} kept as it was: these "
                           f"runs give {new} table rows where it has {old} (a partial sweep?); "
                           "--allow-fewer-rows replaces it")
+            held.append(section.name)
             continue
         text = text[:found.start()] + f"{found.group(1)}{block}\n{found.group(3)}" + text[
             found.end():]
         replaced.append(section.name)
     readme.write_text(text)
     kept = [name for name in re.findall(r"<!-- report:(\w+) -->", text)
-            if name not in replaced and not any(f"report:{name} " in line for line in shrunk)]
+            if name not in replaced + held]
     return replaced, kept, shrunk
 
 
