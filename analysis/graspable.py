@@ -2,14 +2,12 @@
 
     .venv/bin/python -m analysis.graspable recordings/clear_table/RUN [...] [-o FILE]
 
-A geometric screen of each procedural-library instance on the table (``object_set=synthetic``;
-the library seed is the run's ``dataset.seed``), lying on its thinnest principal axis: *too
-wide* when its convex hull is wider than ``MAX_WIDTH_M`` (the 140 mm stroke less 10 mm) in
-every horizontal direction (sampled every 2 degrees), *too thin* when it is thinner than
-``MIN_THICKNESS_M`` there (the pads stop 5 mm above the table). It is not a simulation: an
-instance may come to rest on another face (a pitcher stands), so screened objects are
-sometimes cleared. One row per object placed: instance, footprint width and thickness (mm),
-screen, and whether the run put it in a basket.
+Each procedural-library instance on the table (``object_set=synthetic``; the library seed is
+the run's ``dataset.seed``, the stroke its ``sim.gripper.stroke_m``) screened as
+``mvlab.sim.library.fit`` does: too wide or too thin in its resting pose. Not a simulation: an
+instance may rest on another face, so screened objects are sometimes cleared. One row per
+object placed: instance, narrowest width and height (mm), screen, and whether the run put it
+in a basket.
 """
 
 from __future__ import annotations
@@ -17,44 +15,22 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from analysis.recordings import markdown_cli, run_config
-from mvlab.sim.library.build import generate_model
-
-MAX_WIDTH_M = 0.13
-MIN_THICKNESS_M = 0.012
+from mvlab.sim.library.fit import gripper_fit, instance_extent
 
 
-def footprint(category: str, index: int, seed: int) -> tuple[float, float]:
-    """(smallest width of the lying-flat footprint, thickness), metres, of a library instance."""
-    hull = generate_model(category, index, seed).solid.convex_hull.vertices
-    centred = hull - hull.mean(axis=0)
-    axes = np.linalg.svd(centred, full_matrices=False)[2]
-    flat = centred @ axes.T  # columns: longest, middle, thinnest principal axis
-    turns = np.radians(np.arange(0.0, 180.0, 2.0))
-    widths = np.ptp(flat[:, :1] * np.cos(turns) + flat[:, 1:2] * np.sin(turns), axis=0)
-    return float(widths.min()), float(np.ptp(flat[:, 2]))
-
-
-def screen(width_m: float, thickness_m: float) -> str:
-    """"too wide", "too thin" or "ok" (see the module docstring)."""
-    if width_m > MAX_WIDTH_M:
-        return "too wide"
-    return "too thin" if thickness_m < MIN_THICKNESS_M else "ok"
-
-
-def object_rows(summary: dict, seed: int) -> pd.DataFrame:
+def object_rows(summary: dict, seed: int, stroke_m: float) -> pd.DataFrame:
     """One row per object of a clear_table ``summary.json`` (its rounds' objects)."""
     rows = []
     for round_ in summary["rounds"]:
         for obj in round_["objects"]:
             category, index = obj["instance"].rsplit("_", 1)
-            width, thickness = footprint(category, int(index), seed)
+            width, height = instance_extent(category, int(index), seed)
             rows.append({"round": round_["round"], "instance": obj["instance"],
-                         "width (mm)": round(width * 1000), "thickness (mm)": round(
-                             thickness * 1000), "screen": screen(width, thickness),
+                         "width (mm)": round(width * 1000), "height (mm)": round(height * 1000),
+                         "screen": str(gripper_fit(width, height, stroke_m)),
                          "cleared": obj["basket"] is not None})
     return pd.DataFrame(rows)
 
@@ -66,7 +42,9 @@ def build(runs: list[Path]) -> pd.DataFrame:
         summary = json.loads((run / "summary.json").read_text())
         if summary.get("task") != "clear_table":
             continue
-        table = object_rows(summary, int(run_config(run)["dataset"]["seed"]))
+        config = run_config(run)
+        table = object_rows(summary, int(config["dataset"]["seed"]),
+                            float(config["sim"]["gripper"]["stroke_m"]))
         tables.append(table.assign(run=str(run)))
     return pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
 

@@ -85,3 +85,20 @@ def test_urdf_folder_set_is_taught_with_turntable_views_of_its_own_objects(tmp_p
     cfg.task.objects = 3
     with pytest.raises(ValueError, match="one object per category"):
         urdf_objects(cfg, rng)
+
+
+def test_the_table_gets_only_instances_the_gripper_can_hold() -> None:
+    import numpy as np
+    import pytest
+
+    from mvlab.run.tasks.clear_table import fitting_draws
+    from mvlab.sim.library.fit import Fit, instance_fit
+
+    categories = ["apple", "comb", "lemon", "plate"]  # comb: too thin, plate: too wide
+    draws = fitting_draws(categories, 6, 0, 0.14, 2, 2, np.random.default_rng(0))
+    assert set(draws) == {"apple", "lemon"}
+    for category, offsets in draws.items():
+        assert len(set(offsets)) == 2
+        assert all(instance_fit(category, 6 + k, 0, 0.14) == Fit.OK for k in offsets)
+    with pytest.raises(ValueError, match="task.fit_gripper: only 2 categories"):
+        fitting_draws(categories, 6, 0, 0.14, 3, 1, np.random.default_rng(0))

@@ -366,11 +366,14 @@ class ClearTableTask:
     name order); teach_views: views of other instances the user teaches each category with;
     ask_below: the robot asks when its confidence (posterior margin of the top two categories,
     [0, 1]) is below it; method: the grasp method (``mvlab.episodes.picking``; default
-    ours_steepest, which cleared 36 of 50 objects in session 9, ours 31 in session 7, README
+    ours_steepest, which cleared 42 of 50 objects on seeds 0 and 1 in session 10, README
     "Clear the table"); grasp_views: its viewpoint setup (default sphere: the views the shipped
     network was trained on; orthographic: the paper's; recognition uses ``views``);
     max_back_off_m, centre_sigma_m, upright_deg: the network methods' back-off limit, centre
-    prior and upright turn, as for grasp_eval.
+    prior and upright turn, as for grasp_eval. fit_gripper (object_set=synthetic): draw only
+    instances the gripper can hold in their resting pose (``mvlab.sim.library.fit``: some
+    library instances, plates or keyboards, are wider than the stroke in every direction or
+    thinner than the pads' height above the table); false draws any held-out instance.
     """
 
     name: str = "clear_table"
@@ -387,6 +390,7 @@ class ClearTableTask:
     centre_sigma_m: float | None = 0.03
     upright_deg: float | None = 30.0
     object_set: str = "synthetic"
+    fit_gripper: bool = True
     representation: RepresentationName = RepresentationName.learned
     alpha: float = 1e-6  # as for open_ended
     prior: Prior = Prior.empirical

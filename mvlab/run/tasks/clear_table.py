@@ -34,7 +34,9 @@ TURNTABLE_AZIMUTHS = 12
 def table_objects(cfg: DictConfig, ctx: RunContext, categories: list[str],
                   rng: np.random.Generator) -> list:
     """task.objects held-out specs of ``task.categories`` categories drawn from ``categories``
-    (round-robin over them, distinct instances)."""
+    (round-robin over them, distinct instances). With ``task.fit_gripper`` only instances the
+    gripper can hold (``mvlab.sim.library.fit``) are drawn, and only categories that have enough
+    of them."""
     from mvlab.sim.library import build_instance
 
     t = cfg.task
@@ -45,13 +47,38 @@ def table_objects(cfg: DictConfig, ctx: RunContext, categories: list[str],
     if t.objects < t.categories or per_category > HELD_OUT_INSTANCES:
         raise ValueError(f"task.objects={t.objects} with task.categories={t.categories}: need "
                          f"categories <= objects <= {HELD_OUT_INSTANCES} x categories")
-    chosen = [categories[i] for i in rng.choice(len(categories), t.categories, replace=False)]
-    first = int(cfg.dataset.instances_per_category)
-    draws = {c: iter(rng.choice(HELD_OUT_INSTANCES, per_category, replace=False).tolist())
-             for c in chosen}
-    return [build_instance(c, first + next(draws[c]), int(cfg.dataset.seed),
-                           ctx.cache_dir / "objects")
+    first, seed = int(cfg.dataset.instances_per_category), int(cfg.dataset.seed)
+    if t.fit_gripper:
+        draws = fitting_draws(categories, first, seed, float(cfg.sim.gripper.stroke_m),
+                              t.categories, per_category, rng)
+    else:
+        chosen = [categories[i] for i in rng.choice(len(categories), t.categories,
+                                                    replace=False)]
+        draws = {c: rng.choice(HELD_OUT_INSTANCES, per_category, replace=False).tolist()
+                 for c in chosen}
+    chosen, picks = list(draws), {c: iter(v) for c, v in draws.items()}
+    return [build_instance(c, first + next(picks[c]), seed, ctx.cache_dir / "objects")
             for c in (chosen[i % len(chosen)] for i in range(t.objects))]
+
+
+def fitting_draws(categories: list[str], first: int, seed: int, stroke_m: float, count: int,
+                  per_category: int, rng: np.random.Generator) -> dict[str, list[int]]:
+    """``count`` categories (in a random order) with ``per_category`` held-out instance offsets
+    each, among the instances the gripper can hold; categories with too few are passed over."""
+    from mvlab.sim.library.fit import Fit, instance_fit
+
+    draws: dict[str, list[int]] = {}
+    for i in rng.permutation(len(categories)):
+        category = categories[i]
+        fitting = [k for k in range(HELD_OUT_INSTANCES)
+                   if instance_fit(category, first + k, seed, stroke_m) == Fit.OK]
+        if len(fitting) >= per_category:
+            draws[category] = rng.choice(fitting, per_category, replace=False).tolist()
+            if len(draws) == count:
+                return draws
+    raise ValueError(f"task.fit_gripper: only {len(draws)} categories have {per_category} "
+                     f"held-out instances a {stroke_m} m stroke can hold, task.categories="
+                     f"{count} needs more (set task.fit_gripper=false to draw any)")
 
 
 def urdf_objects(cfg: DictConfig, rng: np.random.Generator) -> list:
