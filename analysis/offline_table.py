@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.recordings import markdown_cli, modality_label, run_config, view_count
+from analysis.recordings import markdown_cli, modality_label, run_config, sharpen_label, view_count
 
 
 def offline_runs(runs: list[Path]) -> pd.DataFrame:
@@ -28,7 +28,7 @@ def offline_runs(runs: list[Path]) -> pd.DataFrame:
             continue
         rows.append({"setup": cfg["views"]["setup"], "views": view_count(cfg),
                      "modality": modality_label(cfg),
-                     "pooling": cfg["pooling"], "sharpen": cfg["modality"]["sharpen"],
+                     "pooling": cfg["pooling"], "sharpen": sharpen_label(cfg),
                      "alpha": cfg["task"]["alpha"], "folds": cfg["task"]["folds"],
                      "instance accuracy": round(summary["instance_accuracy"], 4),
                      "class accuracy": round(summary["class_accuracy"], 4),

@@ -52,6 +52,19 @@ def modality_label(cfg: dict) -> str:
     return f"{m['name']} ({encoder}, {m['rgb_resolution']} px{unfilled})"
 
 
+def sharpen_label(cfg: dict) -> str:
+    """The representation's exponents: ``5``, or ``5, depth 0.05`` where the depth block has
+    its own."""
+    modality = cfg["modality"]
+    depth = modality.get("depth_sharpen")
+    uses_depth = modality["name"] in ("depth", "rgbd")
+    if depth is None or not uses_depth:
+        return f"{modality['sharpen']:g}"
+    if modality["name"] == "depth":
+        return f"{depth:g}"
+    return f"{modality['sharpen']:g}, depth {depth:g}"
+
+
 def model_label(cfg: dict) -> str:
     """The settings a run changed from the defaults (sharpen, alpha, prior, seed), e.g.
     ``sharpen 6, alpha 1e-12``; empty for a run with the defaults."""
@@ -59,8 +72,13 @@ def model_label(cfg: dict) -> str:
 
     changed = []
     sharpen = cfg["modality"].get("sharpen", ModalityConfig.sharpen)
-    if cfg["task"]["representation"] != "good" and sharpen != ModalityConfig.sharpen:
-        changed.append(f"sharpen {sharpen:g}")  # the GOOD-like descriptor is not sharpened
+    depth = cfg["modality"].get("depth_sharpen", ModalityConfig.depth_sharpen)
+    if cfg["task"]["representation"] != "good":  # the GOOD-like descriptor is not sharpened
+        if sharpen != ModalityConfig.sharpen:
+            changed.append(f"sharpen {sharpen:g}")
+        if depth != ModalityConfig.depth_sharpen and cfg["modality"]["name"] != "rgb":
+            changed.append(f"depth sharpen {depth:g}" if depth is not None
+                           else "depth sharpen as sharpen")
     if cfg["task"].get("alpha", OpenEndedTask.alpha) != OpenEndedTask.alpha:
         changed.append(f"alpha {cfg['task']['alpha']:g}")
     if cfg["task"].get("prior", "empirical") != "empirical":

@@ -71,3 +71,33 @@ def test_random_augmentation_is_deterministic_and_keeps_labels_on_the_object() -
             assert first[0][int(round(g.v)), int(round(g.u))] > 0
     with pytest.raises(ValueError, match="zoom_range"):
         AugmentSettings(zoom_range=(1.2, 1.0))
+
+
+def test_a_mirror_moves_the_grasp_with_the_image_and_negates_its_angle() -> None:
+    depth, grasp = _bar_view(np.deg2rad(30))
+    for mirror in ((True, False), (False, True), (True, True)):
+        moved_depth, (g,) = transform_view(depth, [grasp], 0.0, 1.0, mirror=mirror)
+        expected = depth[:, ::-1] if mirror[0] else depth
+        expected = expected[::-1] if mirror[1] else expected
+        np.testing.assert_array_equal(moved_depth, expected)
+        assert moved_depth[int(round(g.v)), int(round(g.u))] == pytest.approx(0.8)
+        assert g.u == pytest.approx(63 - grasp.u if mirror[0] else grasp.u)
+        assert g.v == pytest.approx(63 - grasp.v if mirror[1] else grasp.v)
+        turned = grasp.angle if all(mirror) else -grasp.angle
+        assert angle_difference(g.angle, turned) < 1e-9 and g.width == grasp.width
+        # the drawn label lies across the mirrored bar as the original lies across the bar
+        assert angle_difference(g.angle, np.deg2rad(30 if all(mirror) else -30)
+                                + np.pi / 2) < 1e-9
+
+
+def test_random_mirrors_take_both_sides_and_leave_the_rest_of_the_draw_as_it_was() -> None:
+    depth, grasp = _bar_view(0.0)
+    plain = AugmentSettings(max_rotation_rad=0.0)
+    mirrored = AugmentSettings(max_rotation_rad=0.0, mirror=True)
+    us = {round(random_augmentation(depth, [grasp], np.random.default_rng(s), mirrored)[1][0].u)
+          > 31.5 for s in range(16)}
+    assert us == {True, False}
+    rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
+    random_augmentation(depth, [grasp], rng_a, plain)
+    rng_b.uniform(size=4)  # rotation, zoom and the two shifts: the draws of a plain augmentation
+    assert rng_a.random() == rng_b.random()

@@ -153,3 +153,26 @@ def test_sharpening_concentrates_mass_and_commutes_with_normalisation():
     np.testing.assert_allclose(probability_rows(to_probability(features)[None], 2.0)[0], sharp)
     with pytest.raises(ValueError, match="sharpen"):
         to_probability(features, sharpen=0.0)
+
+
+def test_the_depth_block_takes_its_own_exponent(rng):
+    depth = np.abs(rng.normal(size=(3, 8, 8))).astype(np.float32)
+    rgb = rng.integers(0, 256, size=(3, 8, 8, 3)).astype(np.uint8)
+    flat = {"name": "flat"}
+    histogram = ColorHistogramEncoder(bins=2)
+    same = ObjectEncoder("rgbd", "max", lambda v: v.reshape(len(v), -1), histogram,
+                         depth_settings=flat, sharpen=3.0)
+    own = ObjectEncoder("rgbd", "max", lambda v: v.reshape(len(v), -1), histogram,
+                        depth_settings=flat, sharpen=3.0, depth_sharpen=0.5)
+    assert same.block_sharpen == (3.0, 3.0) and own.block_sharpen == (0.5, 3.0)
+    a, b = same(depth, rgb), own(depth, rgb)
+    d = depth.shape[1] * depth.shape[2]
+    np.testing.assert_allclose(b[d:], a[d:])  # the RGB block is as it was
+    np.testing.assert_allclose(b[:d], to_probability(depth.reshape(3, -1).max(0), 0.5) / 2)
+    assert "depth_sharpen" not in same.settings and own.settings["depth_sharpen"] == 0.5
+    rgb_only = ObjectEncoder("rgb", "max", rgb_encoder=histogram, depth_sharpen=0.5)
+    assert "depth_sharpen" not in rgb_only.settings  # RGB caches keep their keys
+    with pytest.raises(ValueError, match="depth_sharpen"):
+        ObjectEncoder("rgb", "max", rgb_encoder=histogram, depth_sharpen=0.0)
+    with pytest.raises(ValueError, match="2 sharpening exponents for 1 blocks"):
+        fuse_modalities([np.ones(3)], (1.0, 2.0))

@@ -34,7 +34,7 @@ def dataset_features(source, pipeline: RecognitionPipeline, cache: FeatureCache 
         return _cached_rows(source, view_ids, pipeline.settings, cache, progress, "features",
                             lambda view: pipeline(view.points, view.colors))
     blocks = [view_feature_parts(source, pipeline, role, cache, progress) for role in enc.roles]
-    return Representations(blocks, enc.pooling, enc.sharpen)
+    return Representations(blocks, enc.pooling, enc.block_sharpen)
 
 
 class Representations:
@@ -49,7 +49,7 @@ class Representations:
     """
 
     def __init__(self, blocks: list[np.ndarray | list[np.ndarray]], pooling: str,
-                 sharpen: float) -> None:
+                 sharpen: float | tuple[float, ...]) -> None:
         self.blocks = [b if isinstance(b, list) else [b] for b in blocks]
         sizes = {len(part) for parts in self.blocks for part in parts}
         if not self.blocks or not all(self.blocks) or len(sizes) != 1:

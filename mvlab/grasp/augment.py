@@ -1,10 +1,13 @@
-"""Training augmentation of depth views by rotation, zoom and crop, labels moved along (paper V-B).
+"""Training augmentation of depth views by mirroring, rotation, zoom and crop (paper V-B), the
+labels moved along.
 
-One similarity transform about the image centre ``c`` maps a pixel ``p`` (as ``(u, v)``) to
-``zoom * R(angle) (p - c) + c + shift``; the view keeps its size, so zooming in crops it.
-A grasp moves with its centre, turns by ``angle`` (wrapped to [-pi/2, pi/2)) and its width scales
-by ``zoom``. Depth values are resampled by nearest neighbour so no depth is blended with empty
-pixels; uncovered pixels are empty (0).
+An optional mirror of the u and / or v axis comes first (a grasp's angle phi becomes -phi per
+mirrored axis: mirrors keep the closing angles a view in the object's PCA frame has, where
+rotations bring new ones), then one similarity transform about the image centre ``c`` maps a
+pixel ``p`` (as ``(u, v)``) to ``zoom * R(angle) (p - c) + c + shift``; the view keeps its
+size, so zooming in crops it. A grasp moves with its centre, turns by ``angle`` (wrapped to
+[-pi/2, pi/2)) and its width scales by ``zoom``. Depth values are resampled by nearest
+neighbour so no depth is blended with empty pixels; uncovered pixels are empty (0).
 """
 
 from __future__ import annotations
@@ -21,11 +24,12 @@ from mvlab.grasp.representation import Grasp2D, wrap_grasp_angle
 @dataclass(frozen=True)
 class AugmentSettings:
     """Ranges of the random transform: rotation (radians, symmetric), zoom factor, shift (pixels,
-    per axis, symmetric)."""
+    per axis, symmetric); ``mirror``: mirror each image axis with probability 1/2."""
 
     max_rotation_rad: float = float(np.pi)
     zoom_range: tuple[float, float] = (1.0, 1.25)
     max_shift_px: float = 4.0
+    mirror: bool = False
 
     def __post_init__(self) -> None:
         low, high = self.zoom_range
@@ -41,8 +45,10 @@ def transform_view(
     angle: float,
     zoom: float,
     shift: tuple[float, float] = (0.0, 0.0),
+    mirror: tuple[bool, bool] = (False, False),
 ) -> tuple[np.ndarray, list[Grasp2D]]:
-    """Rotate (radians, +u towards +v), zoom and shift ``(du, dv)`` pixels a view and its grasps.
+    """Mirror ``(u, v)`` axes, then rotate (radians, +u towards +v), zoom and shift ``(du, dv)``
+    pixels a view and its grasps.
 
     Grasps whose centre leaves the image are dropped.
     """
@@ -52,6 +58,7 @@ def transform_view(
     if zoom <= 0:
         raise ValueError(f"zoom must be positive, got {zoom}")
     height, width = depth.shape
+    depth, grasps = _mirror(depth, grasps, *mirror)
     centre = np.array([(width - 1) / 2.0, (height - 1) / 2.0])
     offset = np.asarray(shift, dtype=np.float64)
     cos, sin = np.cos(angle), np.sin(angle)
@@ -92,15 +99,34 @@ def transform_view(
     return image, kept
 
 
+def _mirror(depth: np.ndarray, grasps: Sequence[Grasp2D], mirror_u: bool, mirror_v: bool
+            ) -> tuple[np.ndarray, Sequence[Grasp2D]]:
+    """The view and its grasps with the u (columns) and / or v (rows) axis mirrored."""
+    height, width = depth.shape
+    for flip, axis in ((mirror_u, 1), (mirror_v, 0)):
+        if flip:
+            depth = np.flip(depth, axis=axis)
+            grasps = [replace(g, u=float(width - 1 - g.u) if axis == 1 else g.u,
+                              v=float(height - 1 - g.v) if axis == 0 else g.v,
+                              angle=float(wrap_grasp_angle(-g.angle))) for g in grasps]
+    return np.ascontiguousarray(depth), grasps
+
+
 def random_augmentation(
     depth: np.ndarray,
     grasps: Sequence[Grasp2D],
     rng: np.random.Generator,
     settings: AugmentSettings | None = None,
 ) -> tuple[np.ndarray, list[Grasp2D]]:
-    """A random rotation, zoom and shift (drawn from ``rng`` within ``settings``) of a view."""
+    """A random mirror, rotation, zoom and shift (drawn from ``rng`` within ``settings``) of a
+    view."""
     settings = settings or AugmentSettings()
     angle = rng.uniform(-settings.max_rotation_rad, settings.max_rotation_rad)
     zoom = rng.uniform(*settings.zoom_range)
     shift = rng.uniform(-settings.max_shift_px, settings.max_shift_px, size=2)
-    return transform_view(depth, grasps, angle, zoom, (float(shift[0]), float(shift[1])))
+    mirror = (False, False)
+    if settings.mirror:
+        flips = rng.random(2) < 0.5
+        mirror = (bool(flips[0]), bool(flips[1]))
+    return transform_view(depth, grasps, angle, zoom, (float(shift[0]), float(shift[1])),
+                          mirror)

@@ -17,7 +17,7 @@ L1 normalisation.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -64,14 +64,21 @@ def to_probability(vector: np.ndarray, sharpen: float = 1.0) -> np.ndarray:
     return probability_rows(v[None], sharpen)[0]
 
 
-def fuse_modalities(blocks: list[np.ndarray], sharpen: float = 1.0) -> np.ndarray:
+def fuse_modalities(blocks: list[np.ndarray], sharpen: float | Sequence[float] = 1.0
+                    ) -> np.ndarray:
     """Concatenate per-modality pooled features, each as a probability vector weighted 1/len;
-    ``blocks`` are (d_m,) vectors or (M, d_m) rows of M objects."""
+    ``blocks`` are (d_m,) vectors or (M, d_m) rows of M objects; ``sharpen`` one exponent for
+    every block or one per block."""
     if not blocks:
         raise ValueError("no modality blocks to fuse")
+    powers = [float(sharpen)] * len(blocks) if np.ndim(sharpen) == 0 else list(sharpen)
+    if len(powers) != len(blocks):
+        raise ValueError(f"{len(powers)} sharpening exponents for {len(blocks)} blocks")
     if np.ndim(blocks[0]) == 1:
-        return np.concatenate([to_probability(b, sharpen) / len(blocks) for b in blocks])
-    return np.concatenate([probability_rows(b, sharpen) / len(blocks) for b in blocks], axis=1)
+        return np.concatenate([to_probability(b, p) / len(blocks)
+                               for b, p in zip(blocks, powers, strict=True)])
+    return np.concatenate([probability_rows(b, p) / len(blocks)
+                           for b, p in zip(blocks, powers, strict=True)], axis=1)
 
 
 def _check_features(features: np.ndarray, n_views: int, what: str) -> np.ndarray:
@@ -120,7 +127,9 @@ class ObjectEncoder:
     (``max``, ``avg``, ``append``). A depth encoder without a ``settings`` dict needs
     ``depth_settings`` naming it and its weights, so cache keys change when it does. Which depth
     views to pass (all, or only the best-entropy view as in the paper's RGB-D setup) is the
-    caller's choice. ``sharpen`` is the exponent of :func:`to_probability` for every block.
+    caller's choice. ``sharpen`` is the exponent of :func:`to_probability` for every block,
+    ``depth_sharpen`` (None: ``sharpen``) the depth block's own: the grasp-net bottleneck is
+    sparse, and its active units say more than their sizes (README "Recognition results").
     ``last_timings_s`` holds the seconds spent per stage by the latest call.
     """
 
@@ -132,6 +141,7 @@ class ObjectEncoder:
         rgb_encoder: Callable[[np.ndarray], np.ndarray] | None = None,
         depth_settings: Mapping[str, Any] | None = None,
         sharpen: float = 1.0,
+        depth_sharpen: float | None = None,
     ) -> None:
         if modality not in MODALITIES:
             raise ValueError(f"unknown modality {modality!r}; choose one of {MODALITIES}")
@@ -146,15 +156,17 @@ class ObjectEncoder:
         self.depth_encoder = depth_encoder if modality != "rgb" else None
         self.rgb_encoder = rgb_encoder if modality != "depth" else None
         self.depth_settings = dict(depth_settings) if depth_settings is not None else None
-        if not sharpen > 0:
-            raise ValueError(f"sharpen must be a positive exponent, got {sharpen}")
+        for name, value in (("sharpen", sharpen), ("depth_sharpen", depth_sharpen)):
+            if value is not None and not value > 0:
+                raise ValueError(f"{name} must be a positive exponent, got {value}")
         self.sharpen = float(sharpen)
+        self.depth_sharpen = None if depth_sharpen is None else float(depth_sharpen)
         self.last_timings_s: dict[str, float] = {}
 
     @property
     def settings(self) -> dict[str, Any]:
         """Everything that determines the output, as plain JSON values (the cache key)."""
-        return {
+        settings = {
             "modality": self.modality,
             "pooling": self.pooling,
             "sharpen": self.sharpen,
@@ -162,6 +174,15 @@ class ObjectEncoder:
             "depth": self.encoder_settings(self.depth_encoder, self.depth_settings, "depth"),
             "rgb": self.encoder_settings(self.rgb_encoder, None, "rgb"),
         }
+        if self.depth_encoder is not None and self.depth_sharpen is not None:
+            settings["depth_sharpen"] = self.depth_sharpen
+        return settings
+
+    @property
+    def block_sharpen(self) -> tuple[float, ...]:
+        """The exponent of each block, in ``roles`` order."""
+        depth = self.sharpen if self.depth_sharpen is None else self.depth_sharpen
+        return tuple(depth if role == "depth" else self.sharpen for role in self.roles)
 
     @property
     def roles(self) -> tuple[str, ...]:
@@ -200,7 +221,7 @@ class ObjectEncoder:
         if self.rgb_encoder is not None:
             blocks.append(self._pooled("rgb", self.rgb_encoder, rgb_views, 4))
         start = time.perf_counter()
-        representation = fuse_modalities(blocks, self.sharpen)
+        representation = fuse_modalities(blocks, self.block_sharpen)
         self.last_timings_s["fuse"] = time.perf_counter() - start
         return representation
 

@@ -70,6 +70,7 @@ class ModalityConfig:
     rgb_resolution: int = 112  # encoder input side, pixels
     vit_model: str = ""  # local directory or Hugging Face id already in the user's cache
     sharpen: float = 5.0  # exponent applied before L1 normalisation (1 = plain L1)
+    depth_sharpen: float | None = None  # the depth block's own exponent (null: sharpen)
 
 
 @dataclass
@@ -272,6 +273,8 @@ class TrainGraspTask:
     # PCA frame, so their grasps' angles lie mostly along the image axes, and a network trained
     # on every rotation of them learns the angle far worse (README "Shipped checkpoint")
     max_rotation_deg: float = 0.0
+    # mirror each view axis at random (the closing angles stay those of the PCA frame)
+    mirror: bool = False
     min_positives: int = 1
     # unexecuted labels scoring >= min_score are positives while the score's precision on the
     # executed ones at that threshold is >= min_precision (mvlab.grasp.dataset)

@@ -138,7 +138,7 @@ def pipeline_of(cfg: DictConfig):
         modality, pooling=cfg.pooling.value,
         depth_encoder=depth_encoder(cfg) if modality in ("depth", "rgbd") else None,
         rgb_encoder=rgb_encoder(cfg) if modality in ("rgb", "rgbd") else None,
-        sharpen=cfg.modality.sharpen,
+        sharpen=cfg.modality.sharpen, depth_sharpen=cfg.modality.depth_sharpen,
     )
     return RecognitionPipeline(setup, projection, encoder)
 

@@ -198,6 +198,9 @@ def check_representation(cfg: DictConfig) -> None:
                      "the grasp network; train one with `mvlab task=train_grasp`")
         if not cfg.modality.sharpen > 0:
             raise SettingsError("modality.sharpen", cfg.modality.sharpen, "must be > 0")
+        depth_sharpen = cfg.modality.get("depth_sharpen")
+        if depth_sharpen is not None and not depth_sharpen > 0:
+            raise SettingsError("modality.depth_sharpen", depth_sharpen, "must be null or > 0")
     if not cfg.task.alpha > 0:
         raise SettingsError("task.alpha", cfg.task.alpha, "must be > 0")
 

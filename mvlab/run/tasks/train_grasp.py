@@ -90,8 +90,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         test_fraction=task.test_fraction, seed=ctx.seed, jaw_px=jaw_px,
         quality_floor=None if task.quality_floor is None else float(task.quality_floor),
         spot_px=None if task.spot_px is None else float(task.spot_px),
-        augment=AugmentSettings(max_rotation_rad=float(np.radians(task.max_rotation_deg)))
-        if task.augment else None,
+        augment=AugmentSettings(max_rotation_rad=float(np.radians(task.max_rotation_deg)),
+                                mirror=bool(task.mirror)) if task.augment else None,
         progress=task.progress)
     objects = [key.rsplit(":", 1)[0] for key in data.keys]  # "episode:instance:view"
     history = train_grasp_net(model, data.samples, settings, objects)
@@ -125,7 +125,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                      "learning_rate": task.learning_rate,
                      "reconstruction_weight": task.reconstruction_weight,
                      "quality_weight": task.quality_weight,
-                     "max_rotation_deg": task.max_rotation_deg, "ema_decay": task.ema_decay,
+                     "max_rotation_deg": task.max_rotation_deg, "mirror": task.mirror,
+                     "ema_decay": task.ema_decay,
                      "val_fraction": task.val_fraction, "test_fraction": task.test_fraction,
                      "augment": bool(task.augment),
                      "min_positives": task.min_positives, "min_score": task.min_score,
