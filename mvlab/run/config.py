@@ -70,7 +70,9 @@ class ModalityConfig:
     rgb_resolution: int = 112  # encoder input side, pixels
     vit_model: str = ""  # local directory or Hugging Face id already in the user's cache
     sharpen: float = 5.0  # exponent applied before L1 normalisation (1 = plain L1)
-    depth_sharpen: float | None = None  # the depth block's own exponent (null: sharpen)
+    # the depth block's own exponent (null: sharpen); the grasp-net bottleneck's active units
+    # describe an object better than their sizes (README "Recognition results")
+    depth_sharpen: float | None = 0.05
 
 
 @dataclass
