@@ -59,8 +59,8 @@ grasp-table: $(STAMP)
 	$(BIN)/python -m analysis.grasp_table $(GRASP_TABLE) -o $(GRASP_TABLE)/grasp.md
 
 # The open-ended table of the README: 3 view setups x 3 modalities x 2 poolings, 10 experiments
-# each; stacked EfficientNet-Lite RGB encoders (the tuned best setup also on held-out seeds
-# 10-19); the uniform-prior ablation; the baselines (GOOD-like descriptor with the category
+# each; the depth rows again with task.alpha=1e-30; stacked EfficientNet-Lite RGB encoders (the
+# tuned best setup also on held-out seeds 10-19); the uniform-prior ablation; the baselines (GOOD-like descriptor with the category
 # model and with the nearest-neighbour learner; the nearest-neighbour learner on the learned
 # features); and the offline 10-fold table. Each view is encoded once per encoder (a stack
 # reuses its parts' caches). Several hours on 2 cores.
@@ -70,6 +70,8 @@ STACK := efficientnet_lite0+efficientnet_lite2
 STACK3 := efficientnet_lite0+efficientnet_lite1+efficientnet_lite2
 recognition-table: $(STAMP)
 	$(BIN)/mvlab -m task=open_ended $(SETUPS) hydra.sweep.dir=$(TABLE)/learned
+	$(BIN)/mvlab -m task=open_ended views=orthographic,orbit,sphere modality=depth task.alpha=1e-30 \
+		hydra.sweep.dir=$(TABLE)/learned-depth-alpha
 	$(BIN)/mvlab task=open_ended views=sphere views.azimuths=6 views.elevations=4 modality=rgb \
 		modality.rgb_resolution=96 hydra.run.dir=$(TABLE)/learned/sphere-6x4
 	$(BIN)/mvlab task=open_ended views=orthographic modality=rgb views.hole_radius=0 \
@@ -94,6 +96,8 @@ recognition-table: $(STAMP)
 	$(BIN)/mvlab -m task=open_ended task.agent=nearest_neighbour views=orthographic \
 		modality=rgb,rgbd pooling=append hydra.sweep.dir=$(TABLE)/nearest_neighbour
 	$(BIN)/mvlab -m task=offline_cv $(SETUPS) hydra.sweep.dir=$(TABLE)/offline
+	$(BIN)/mvlab -m task=offline_cv views=orthographic,orbit,sphere modality=depth task.alpha=1e-30 \
+		hydra.sweep.dir=$(TABLE)/offline-depth-alpha
 	$(BIN)/mvlab task=offline_cv views=sphere modality=rgb modality.rgb_encoder=$(STACK3) \
 		modality.sharpen=6 task.alpha=1e-12 hydra.run.dir=$(TABLE)/offline-stack3
 	$(BIN)/python -m analysis.open_ended_table $(TABLE) -o $(TABLE)/open_ended.md
@@ -128,11 +132,15 @@ paper: $(STAMP)
 		hydra.sweep.dir=$(PAPER)/recognition/no-hole-fill
 	$(SWEEP) task=open_ended views=sphere modality=rgb task.prior=uniform \
 		hydra.sweep.dir=$(PAPER)/recognition/uniform-prior
+	$(SWEEP) task=open_ended views=orthographic,orbit,sphere modality=depth task.alpha=1e-30 \
+		hydra.sweep.dir=$(PAPER)/recognition/depth-alpha
 	$(SWEEP) task=open_ended task.representation=good \
 		task.agent=category_model,nearest_neighbour hydra.sweep.dir=$(PAPER)/recognition/good
 	$(SWEEP) task=open_ended task.agent=nearest_neighbour views=orthographic \
 		modality=rgb,rgbd pooling=append hydra.sweep.dir=$(PAPER)/recognition/nearest_neighbour
 	$(SWEEP) task=offline_cv $(SETUPS) hydra.sweep.dir=$(PAPER)/recognition/offline
+	$(SWEEP) task=offline_cv views=orthographic,orbit,sphere modality=depth task.alpha=1e-30 \
+		hydra.sweep.dir=$(PAPER)/recognition/offline-depth-alpha
 	$(SWEEP) task=offline_cv $(TUNED) modality.rgb_encoder=$(STACK3) \
 		hydra.sweep.dir=$(PAPER)/recognition/offline-stack3
 	$(SWEEP) task=grasp_eval task.method=ours,ours_topdown,ours_random,ours_steepest,antipodal,antipodal_3d,scene_topdown \
@@ -148,7 +156,8 @@ paper: $(STAMP)
 # The recognition roots are the run dirs recognition-table writes (one-off runs elsewhere under
 # $(TABLE) stay out of its tables); every grasp_eval run under recordings/grasp_eval counts. A
 # missing root or recording set is one line of output; its README block stays as it was.
-REPORT_ROOTS ?= $(addprefix $(TABLE)/,learned good nearest_neighbour offline offline-stack3) \
+REPORT_ROOTS ?= $(addprefix $(TABLE)/,learned learned-depth-alpha good nearest_neighbour offline \
+	offline-depth-alpha offline-stack3) \
 	$(GRASP_TABLE) recordings/grasp_eval
 report: $(STAMP)
 	$(BIN)/python -m analysis.report $(REPORT_ROOTS) -o docs/figures \
