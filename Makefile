@@ -60,9 +60,10 @@ grasp-table: $(STAMP)
 
 # The open-ended table of the README: 3 view setups x 3 modalities x 2 poolings, 10 experiments
 # each; the depth rows again with task.alpha=1e-30; stacked EfficientNet-Lite RGB encoders (the
-# tuned best setup also on held-out seeds 10-19); the uniform-prior ablation; the baselines (GOOD-like descriptor with the category
-# model and with the nearest-neighbour learner; the nearest-neighbour learner on the learned
-# features); and the offline 10-fold table. Each view is encoded once per encoder (a stack
+# tuned best setup also on held-out seeds 10-19); the uniform-prior ablation; the baselines
+# (GOOD-like descriptor with the category model and with the nearest-neighbour learner; the
+# nearest-neighbour learner on the learned features); and the offline 10-fold table (its depth
+# rows also with task.alpha=1e-30). Each view is encoded once per encoder (a stack
 # reuses its parts' caches). Several hours on 2 cores.
 TABLE := recordings/table
 SETUPS := views=orthographic,orbit,sphere modality=depth,rgb,rgbd pooling=max,append
