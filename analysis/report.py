@@ -82,11 +82,13 @@ def task_runs(runs: list[Path], task: str) -> list[Path]:
 # ---- open-ended (Table II) ------------------------------------------------------------------
 
 def best_runs_per_setup(experiments: pd.DataFrame) -> list[Path]:
-    """Per learned-representation label (modality + setup) the run of lowest mean AIC."""
+    """Per curve label of the figure (modality + setup, ``learning_curves.label``) the run of
+    lowest mean AIC, so two runs never draw under one name."""
     learned = experiments[experiments["agent"] == "category_model"]
     if learned.empty:
         return []
-    learned = learned.assign(label=learned["modality"] + " " + learned["setup"])
+    labels = {run: learning_curves.label(Path(run)) for run in learned["run"].unique()}
+    learned = learned.assign(label=learned["run"].map(labels))
     mean_aic = learned.groupby(["label", "run"])["aic"].mean().reset_index()
     best = mean_aic.loc[mean_aic.groupby("label")["aic"].idxmin()]
     return [Path(run) for run in best.sort_values("label")["run"]]
