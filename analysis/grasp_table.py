@@ -5,14 +5,16 @@
 One row per method, scenario, object set, network (the checkpoint digest the run's summary.json
 names; scene_topdown's own network under scene_network), viewpoint setup (task.grasp_views; for
 ours, ours_random and ours_steepest, the methods it changes) and, for the network methods, the
-back-off limit (task.max_back_off_m), centre prior (task.centre_sigma_m) and upright turn
-(task.upright_deg; runs before these two existed had neither; all labelled where they are not
-the default): success rate
-(#success / #attempts, Wilson 95% interval), first-attempt success, lifted rate, objects removed
-/ placed, rounds cleared and ms per decision, all recomputed from each run's /grasp/attempt and
-/episode records. Runs of the same method, scenario, object set, network and views are pooled
-over their seeds; of two runs with the same seed (the same scenes) only the newer one counts,
-and a line says so.
+back-off limit (task.max_back_off_m), centre prior (task.centre_sigma_m), upright turn
+(task.upright_deg; runs before these two existed had neither) and jaw centring
+(task.centre_jaws; runs before session 11 had none; all labelled where they are not the
+default): success rate (#success / #attempts, Wilson 95% interval), first-attempt success,
+lifted rate, objects removed / placed, rounds cleared and ms per decision, and the success rate
+and rounds cleared counting only what the gripper could hold where it lay (``holdable``,
+``mvlab.episodes.grasp_eval``; runs before session 11 did not record it), all recomputed from
+each run's /grasp/attempt and /episode records. Runs of the same method, scenario, object set,
+network and views are pooled over their seeds; of two runs with the same seed (the same
+scenes) only the newer one counts, and a line says so.
 """
 
 from __future__ import annotations
@@ -26,7 +28,13 @@ import pandas as pd
 
 from analysis.recordings import markdown_cli, run_config
 from mvlab.episodes.grasp_eval import summarize, wilson_interval
-from mvlab.episodes.picking import ANALYTIC, CENTRE_SIGMA_M, MAX_BACK_OFF_M, UPRIGHT_DEG
+from mvlab.episodes.picking import (
+    ANALYTIC,
+    CENTRE_JAWS,
+    CENTRE_SIGMA_M,
+    MAX_BACK_OFF_M,
+    UPRIGHT_DEG,
+)
 from mvlab.record import Recording
 
 METHOD_LABELS = {"antipodal": "Antipodal (analytic)",
@@ -63,6 +71,7 @@ class Pooled:
     back_off: str = "-"
     centre_prior: str = "-"
     upright: str = "-"
+    centre_jaws: str = "-"
     attempts: list = field(default_factory=list)
     rounds: list = field(default_factory=list)
     runs: list[Path] = field(default_factory=list)
@@ -83,6 +92,8 @@ class Pooled:
         if self.upright not in ("-", str(UPRIGHT_DEG)):
             parts += ["not upright" if self.upright == "None"
                       else f"upright within {self.upright} deg"]
+        if self.centre_jaws not in ("-", str(CENTRE_JAWS)):
+            parts += ["jaws centred" if self.centre_jaws == "True" else "jaws not centred"]
         return ", ".join(parts)
 
 
@@ -131,7 +142,7 @@ def pool(runs: list[GraspRun]) -> tuple[list[Pooled], list[str]]:
 
 def row_key(run: GraspRun, method: str) -> tuple[str, ...]:
     """(method, scenario, object set, network digest, grasp views, back-off limit, centre prior,
-    upright turn) of a method in a run."""
+    upright turn, jaw centring) of a method in a run."""
     # the checkpoint's identity (digest), not a figure; scene_topdown has its own
     network = "-" if method == "antipodal" else run.summary.get(
         "scene_network" if method == "scene_topdown" else "network", {}).get("digest", "-")
@@ -139,9 +150,10 @@ def row_key(run: GraspRun, method: str) -> tuple[str, ...]:
     back_off = "-" if method in ANALYTIC else str(run.task.get("max_back_off_m", "-"))
     prior = "-" if method in ANALYTIC else str(run.task.get("centre_sigma_m", None))
     turn = "-" if method in ANALYTIC else str(run.task.get("upright_deg", None))
+    jaws = "-" if method in ANALYTIC else str(run.task.get("centre_jaws", False))
     return (method, run.task["scenario"], run.task["object_set"], network,
             views if method in ("ours", "ours_random", "ours_steepest") else "-", back_off, prior,
-            turn)
+            turn, jaws)
 
 
 def seeds_text(seeds: list[int]) -> str:
@@ -154,16 +166,17 @@ def seeds_text(seeds: list[int]) -> str:
 
 def table(rows: list[Pooled]) -> pd.DataFrame:
     """The full table: one row per pooled method, scenario, object set, network, views,
-    back-off limit, centre prior and upright turn."""
+    back-off limit, centre prior, upright turn and jaw centring."""
     out = []
     for row in rows:
         s = summarize(row.attempts, row.rounds)
         low, high = s["success_ci95"]
+        held = s["holdable"]
         out.append({
             "method": METHOD_LABELS.get(row.method, row.method), "scenario": row.scenario,
             "objects": row.object_set, "network": row.network, "views": row.views,
             "back-off limit (m)": row.back_off, "centre prior (m)": row.centre_prior,
-            "upright (deg)": row.upright,
+            "upright (deg)": row.upright, "jaws centred": row.centre_jaws,
             "seeds": seeds_text(row.seeds),
             "rounds": s["rounds"],
             "success rate (%)": f"{100 * s['success_rate']:.1f} "
@@ -175,9 +188,22 @@ def table(rows: list[Pooled]) -> pd.DataFrame:
             else None,
             "removed / placed": f"{s['removed']}/{s['placed']}",
             "rounds cleared": f"{s['rounds_cleared']}/{s['rounds']}",
+            "holdable success (%)": holdable_cell(held),
+            "holdable rounds cleared": f"{held['rounds_cleared']}/{s['rounds']}" if held
+            else "-",
             "ms / decision": round(s["ms_per_decision"], 1) if s["ms_per_decision"] else None,
         })
     return pd.DataFrame(out)
+
+
+def holdable_cell(held: dict | None) -> str:
+    """``97.1 (297/306) [94.5-98.4]`` over the attempts on targets the gripper could hold;
+    ``-`` for runs that did not record the screen."""
+    if not held or not held["attempts"]:
+        return "-"
+    low, high = held["success_ci95"]
+    return (f"{100 * held['success_rate']:.1f} ({held['successes']}/{held['attempts']}) "
+            f"[{100 * low:.1f}-{100 * high:.1f}]")
 
 
 def success_cell(row: Pooled) -> str:

@@ -356,3 +356,29 @@ def test_near_vertical_grasps_on_a_flat_box_are_executed_straight_down_and_hold(
         successes[upright_deg] = sum(a["outcome"] == "success" for a in attempts)
     assert min(tilts[None]) > 10 and max(tilts[30.0]) < 0.5
     assert successes[30.0] >= 7
+
+
+def test_attempts_on_a_box_too_wide_to_hold_count_apart(tmp_path):
+    from mvlab.sim.urdf_set import urdf_object_set
+
+    # 20 x 16 x 1.5 cm: it lands flat, wider than the 14 cm stroke every way
+    for name, size in (("tray", (0.20, 0.16, 0.015)), ("cube", (0.05, 0.04, 0.07))):
+        (tmp_path / name).mkdir()
+        write_box_urdf(tmp_path / name / f"{name}.urdf", name, size)
+    objects = urdf_object_set(tmp_path)
+    settings = EvalSettings(scenario="isolated", rounds=1, attempts_per_placement=2,
+                            record_frames=False)
+    rounds = [run_round(failing, "fail", objects, settings, 0, r) for r in range(2)]
+    fits = {(a["instance"], a["target_fit"]) for r in rounds for a in r.attempts}
+    assert fits == {("tray", "too wide"), ("cube", "ok")}
+    assert [r.left_unholdable for r in rounds] == [0, 1]  # round 0 places the cube
+    figures = summarize([a for r in rounds for a in r.attempts],
+                        [r.end_event("fail", "isolated") for r in rounds])
+    assert figures["rounds_cleared"] == 0 and figures["attempts"] == 4
+    assert figures["holdable"]["attempts"] == 2 and figures["holdable"]["successes"] == 0
+    assert figures["holdable"]["rounds_cleared"] == 1  # the tray's: nothing holdable was left
+    hand = run_round(succeeding, "hand", objects, settings, 0, 1)
+    assert hand.cleared and hand.cleared_holdable
+    old = summarize([{k: v for k, v in a.items() if k != "target_fit"} for a in hand.attempts],
+                    [hand.end_event("hand", "isolated")])
+    assert old["holdable"] is None  # recordings from before the screen

@@ -117,3 +117,16 @@ def test_a_training_setting_that_cannot_work_is_a_settings_error(override, messa
         check_settings(_compose("task=train_grasp", override))
     assert str(err.value) == message
     check_settings(_compose("task=train_grasp", "task.ema_decay=null"))
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ("sim.gripper.grip_force_n=0", "sim.gripper.grip_force_n=0.0: must be > 0"),
+    ("sim.gripper.stroke_m=-0.1", "sim.gripper.stroke_m=-0.1: must be > 0"),
+    ("sim.physics.lateral_friction=-1", "sim.physics.lateral_friction=-1.0: must be >= 0"),
+])
+def test_a_simulation_setting_that_cannot_work_is_a_settings_error(override, message):
+    from mvlab.run.validate import SettingsError, check_settings
+
+    with pytest.raises(SettingsError) as err:
+        check_settings(_compose("task=grasp_eval", override))
+    assert str(err.value) == message

@@ -11,6 +11,13 @@ Protocols (a round starts from one settled scene):
 * clutter: ``clutter_objects`` objects over the whole workspace, two baskets; until clear or
   ``clutter_failures`` consecutive failures.
 
+Holdable: at every attempt the target's pose is screened (``mvlab.sim.fit``: its convex hull
+narrower than the stroke in some horizontal direction, high enough for the pads); the attempt
+records the verdict (``target_fit``), a round's end the objects left on the table that no
+parallel gripper of this stroke could hold where they lie (``left_unholdable``), and the
+summary gives success and clearing both over everything and over what could be held (a YCB
+cracker box lying flat is 16 cm wide against a 14 cm stroke).
+
 Every attempt targets one visible object (the one with the fewest failed attempts, then the
 highest cloud top) and places it into the basket nearer to it; an object that ends in the
 basket is removed from the table. A method that finds no feasible grasp fails that attempt
@@ -32,6 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mvlab.episodes.picking import NO_GRASP, Picker, PickResult, log_grasp_view
+from mvlab.sim.fit import Fit, body_fit
 from mvlab.sim.grasp_execution import BasketRegion
 from mvlab.sim.gripper import Gripper, GripperGeometry
 from mvlab.sim.objects import ObjectSpec
@@ -143,7 +151,8 @@ def _off_table(world: World) -> list[int]:
 
 @dataclass(frozen=True)
 class RoundResult:
-    """One round: its scene, attempt events, objects placed / removed by grasps / lost."""
+    """One round: its scene, attempt events, objects placed / removed by grasps / lost, and
+    those left on the table that the gripper could not hold where they lie."""
 
     round: int
     scene: SceneSpec
@@ -151,22 +160,30 @@ class RoundResult:
     placed: int
     removed: int
     lost: int
+    left_unholdable: int = 0
 
     @property
     def cleared(self) -> bool:
         return self.removed == self.placed
 
+    @property
+    def cleared_holdable(self) -> bool:
+        """Everything the gripper could hold was removed (what is left cannot be held)."""
+        return self.removed + self.left_unholdable == self.placed
+
     def end_event(self, method: str, scenario: str) -> dict:
         successes = sum(a["outcome"] == "success" for a in self.attempts)
         return {"episode": self.round, "event": "end", "method": method, "scenario": scenario,
                 "placed": self.placed, "removed": self.removed, "lost": self.lost,
-                "cleared": self.cleared, "attempts": len(self.attempts),
+                "cleared": self.cleared, "left_unholdable": self.left_unholdable,
+                "cleared_holdable": self.cleared_holdable, "attempts": len(self.attempts),
                 "successes": successes}
 
 
 def attempt_event(method: str, scenario: str, round_index: int, attempt: int,
-                  spec: ObjectSpec, result: PickResult) -> dict:
-    """The ``mvlab.GraspAttempt`` payload of one attempt (pose None: no grasp was found)."""
+                  spec: ObjectSpec, result: PickResult, target_fit: Fit = Fit.OK) -> dict:
+    """The ``mvlab.GraspAttempt`` payload of one attempt (pose None: no grasp was found);
+    target_fit: the screen's verdict on the target's pose when it was chosen."""
     d = result.decision
     return {
         "episode": round_index, "round": round_index, "attempt": attempt, "method": method,
@@ -179,7 +196,7 @@ def attempt_event(method: str, scenario: str, round_index: int, attempt: int,
         "outcome": "success" if result.success else "failure",
         "reason": None if result.success else (result.reason or NO_GRASP),
         "lifted": bool(result.lifted), "image_grasp": d.image_grasp if d else None,
-        "decision_ms": 1000.0 * d.seconds if d else None,
+        "decision_ms": 1000.0 * d.seconds if d else None, "target_fit": str(target_fit),
     }
 
 
@@ -218,10 +235,12 @@ def run_round(picker: Picker, method: str, objects: Sequence[ObjectSpec],
             if recorder is not None and settings.record_frames:
                 _log_frame(recorder, frame, clouds, world, round_index, t)
             target_spec = world.objects[target]
+            fit = body_fit(world.client, target, settings.gripper.stroke_m)
             result = picker(world, gripper, target, clouds[target],
                             nearest_basket(world, clouds[target]),
                             attempt_rng(seed, settings.scenario, round_index, a, 1))
-            event = attempt_event(method, settings.scenario, round_index, a, target_spec, result)
+            event = attempt_event(method, settings.scenario, round_index, a, target_spec, result,
+                                  fit)
             attempts.append(event)
             if recorder is not None:
                 recorder.log_event("GraspAttempt", event, t)
@@ -233,8 +252,12 @@ def run_round(picker: Picker, method: str, objects: Sequence[ObjectSpec],
             else:
                 failures[target] += 1
                 consecutive += 1
-        lost += len(_off_table(world))
-    out = RoundResult(round_index, spec, tuple(attempts), len(bodies), removed, lost)
+        off = _off_table(world)
+        lost += len(off)
+        unholdable = sum(body_fit(world.client, b, settings.gripper.stroke_m) != Fit.OK
+                         for b in world.objects if b not in off)
+    out = RoundResult(round_index, spec, tuple(attempts), len(bodies), removed, lost,
+                      unholdable)
     if recorder is not None:
         recorder.log_event("Episode", out.end_event(method, settings.scenario),
                            t0 + ROUND_NS - 1)
@@ -270,7 +293,10 @@ def summarize(attempts: Sequence[dict], rounds: Sequence[dict]) -> dict:
     (as recorded on /grasp/attempt and /episode): attempts, successes, success_rate with a
     Wilson 95% interval, lifted_rate, first_attempt_rate (rounds whose first attempt
     succeeded), declutter_rate (removed / placed), rounds_cleared, per-object success,
-    failure reasons, ms per decision (decisions that found a grasp)."""
+    failure reasons, ms per decision (decisions that found a grasp); ``holdable``: the same
+    success rate and interval over attempts whose target the gripper could hold where it lay,
+    and the rounds cleared of everything it could hold (None for recordings made before the
+    screen existed)."""
     n = len(attempts)
     successes = sum(a["outcome"] == "success" for a in attempts)
     lifted = sum(bool(a["lifted"]) for a in attempts)
@@ -286,6 +312,16 @@ def summarize(attempts: Sequence[dict], rounds: Sequence[dict]) -> dict:
         o["success_rate"] = o["successes"] / o["attempts"]
     ms = [a["decision_ms"] for a in attempts if a["decision_ms"] is not None]
     low, high = wilson_interval(successes, n)
+    screened = all("target_fit" in a for a in attempts) and all(
+        "cleared_holdable" in r for r in rounds)
+    holdable = None
+    if screened:
+        held = [a for a in attempts if a["target_fit"] == Fit.OK]
+        held_ok = sum(a["outcome"] == "success" for a in held)
+        holdable = {"attempts": len(held), "successes": held_ok,
+                    "success_rate": held_ok / len(held) if held else None,
+                    "success_ci95": list(wilson_interval(held_ok, len(held))),
+                    "rounds_cleared": sum(bool(r["cleared_holdable"]) for r in rounds)}
     return {
         "rounds": len(rounds), "attempts": n, "successes": successes,
         "success_rate": successes / n if n else None, "success_ci95": [low, high],
@@ -299,4 +335,5 @@ def summarize(attempts: Sequence[dict], rounds: Sequence[dict]) -> dict:
         "failure_reasons": dict(sorted(Counter(a["reason"] for a in attempts
                                                if a["outcome"] == "failure").items())),
         "ms_per_decision": float(np.mean(ms)) if ms else None,
+        "holdable": holdable,
     }

@@ -13,7 +13,8 @@ Methods (``make_method``):
   order of falling viewpoint entropy; the grasp network on a view, its decoded grasps (top_k)
   lifted to the world as the training labels are (the nearest visible surface, then
   ``GraspSettings.grasp_depth_m`` further along the approach), opened at least as wide as the
-  observed cloud needs (``clearing_width``), a descending grasp backed off until the gripper
+  observed cloud needs (``clearing_width``; first centred on it along the closing axis,
+  ``centre_jaws``), a descending grasp backed off until the gripper
   at that opening clears the table (``mvlab.sim.gripper.clear_of_floor``), and tried in order
   of quality (weighted by a centre prior, ``centre_sigma_m``; a grasp within ``upright_deg``
   of straight down turned to approach straight down) until one is feasible
@@ -51,7 +52,7 @@ from mvlab.grasp.inference import predict_grasp_maps
 from mvlab.grasp.representation import Grasp2D, Grasp6D, grasp_to_world, metric_depth_image, upright
 from mvlab.models.grasp_net import GraspNet
 from mvlab.record.schemas import GRASP_QUALITY_TOPIC, GRASP_VIEW_TOPIC
-from mvlab.sim.feasibility import MAX_APPROACH_UP, clearing_width, placement_check
+from mvlab.sim.feasibility import MAX_APPROACH_UP, centred_jaws, clearing_width, placement_check
 from mvlab.sim.grasp_execution import BasketRegion, GraspSettings, execute_grasp
 from mvlab.sim.gripper import Gripper, clear_of_floor
 from mvlab.sim.perception import ObjectCloud, segment_by_mask
@@ -79,6 +80,8 @@ CENTRE_SIGMA_M = 0.03
 """Default width (metres) of the network methods' centre prior (``NetworkGraspMethod``)."""
 UPRIGHT_DEG = 30.0
 """Default tilt (degrees) within which a network grasp is executed straight down."""
+CENTRE_JAWS = True
+"""Default: network grasps are centred on the observed cloud along their closing axis."""
 
 
 @dataclass(frozen=True)
@@ -191,6 +194,11 @@ class NetworkGraspMethod:
     pads above a thin object. Measured (ours_steepest, seed 0, 1 placement of each held-out
     library instance): none 45.8 % (76/166), 30 degrees 56.8 % (84/148); isolated YCB, 10
     placements per object: 80.3 % and 80.8 %.
+
+    centre_jaws: move each grasp along its closing axis to the middle of the observed points
+    between its fingers (``mvlab.sim.feasibility.centred_jaws``) before its opening is sized:
+    the network places a grasp's pixel anywhere on the object, and the symmetric fingers then
+    push the object sideways while closing (README "Grasp evaluation" has the measurements).
     """
 
     name: str
@@ -202,6 +210,7 @@ class NetworkGraspMethod:
     max_back_off_m: float | None = MAX_BACK_OFF_M
     centre_sigma_m: float | None = CENTRE_SIGMA_M
     upright_deg: float | None = UPRIGHT_DEG
+    centre_jaws: bool = CENTRE_JAWS
 
     def __post_init__(self) -> None:
         for name in ("max_back_off_m", "centre_sigma_m", "upright_deg"):
@@ -234,7 +243,7 @@ class NetworkGraspMethod:
                 if index not in lifted:
                     grasps, quality = lift_view_grasps(self.net, self.decode, self.execution,
                                                        world, gripper, batch, index, cloud, keep,
-                                                       self.upright_deg)
+                                                       self.upright_deg, self.centre_jaws)
                     lifted[index] = self.prior_order(grasps, cloud), quality
                 candidates, quality = lifted[index]
                 for c in candidates:
@@ -331,14 +340,16 @@ class FeasibleGrasp(NamedTuple):
 def lift_view_grasps(net: GraspNet, decode: DecodeSettings, execution: GraspSettings,
                      world: World, gripper: Gripper, batch: ViewBatch, index: int,
                      cloud: np.ndarray, keep: np.ndarray | None = None,
-                     upright_deg: float | None = None) -> tuple[list[LiftedGrasp], np.ndarray]:
+                     upright_deg: float | None = None,
+                     centre_jaws: bool = False) -> tuple[list[LiftedGrasp], np.ndarray]:
     """The network's decoded grasps of view ``index`` in order of quality, lifted to the world
     (nearest visible surface, ``execution.grasp_depth_m`` further along the approach), turned
     to approach straight down about that point where their approach is within ``upright_deg``
-    of it (None: as the view has it; ``mvlab.grasp.representation.upright``), opened at least as
-    wide as the target's observed cloud (N, 3) needs and backed off the table only as far as
-    that opening needs; with the view's Q map (k, k). ``keep`` (k, k) bool: pixels where grasps
-    may lie (None: all)."""
+    of it (None: as the view has it; ``mvlab.grasp.representation.upright``), centred on the
+    target's observed cloud (N, 3) along the closing axis where ``centre_jaws``
+    (``mvlab.sim.feasibility.centred_jaws``), opened at least as wide as that cloud needs and
+    backed off the table only as far as that opening needs; with the view's Q map (k, k).
+    ``keep`` (k, k) bool: pixels where grasps may lie (None: all)."""
     maps, _ = predict_grasp_maps(net, batch.depth[index : index + 1])
     view_maps = maps[0] if keep is None else replace(maps[0], quality=maps[0].quality * keep)
     depth_m = metric_depth_image(batch.depth[index],
@@ -356,6 +367,8 @@ def lift_view_grasps(net: GraspNet, decode: DecodeSettings, execution: GraspSett
             rotation = upright(rotation, upright_deg)
             world_grasp = replace(world_grasp,
                                   quaternion=Rotation.from_matrix(rotation).as_quat())
+        if centre_jaws:
+            deep, _ = centred_jaws(cloud, deep, world_grasp.quaternion, geometry)
         # a predicted width can fall short of what the observed cloud needs
         width = max(world_grasp.width,
                     clearing_width(cloud, deep, world_grasp.quaternion, geometry))
@@ -453,7 +466,8 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
                 antipodal: AntipodalSettings | None = None,
                 max_back_off_m: float | None = MAX_BACK_OFF_M,
                 centre_sigma_m: float | None = CENTRE_SIGMA_M,
-                upright_deg: float | None = UPRIGHT_DEG) -> GraspMethod:
+                upright_deg: float | None = UPRIGHT_DEG,
+                centre_jaws: bool = CENTRE_JAWS) -> GraspMethod:
     """ours | ours_topdown | ours_random | antipodal | antipodal_3d | scene_topdown (see the
     module docstring).
 
@@ -461,8 +475,8 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
     projection / decode default to the orthographic setup, the default projection and
     DecodeSettings(top_k=TOP_K); execution is the GraspSettings
     the picker executes with (its width margin and pre-grasp distance shape the check);
-    max_back_off_m / centre_sigma_m / upright_deg: the network methods' back-off limit, centre
-    prior and upright turn (``NetworkGraspMethod``).
+    max_back_off_m / centre_sigma_m / upright_deg / centre_jaws: the network methods' back-off
+    limit, centre prior, upright turn and jaw centring (``NetworkGraspMethod``).
     """
     execution = execution or GraspSettings()
     if name in ANALYTIC:
@@ -481,10 +495,11 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
                                 projection=projection or ProjectionSettings(),
                                 decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
                                 max_approach_up=max_approach_up, max_back_off_m=max_back_off_m,
-                                centre_sigma_m=centre_sigma_m, upright_deg=upright_deg)
+                                centre_sigma_m=centre_sigma_m, upright_deg=upright_deg,
+                                centre_jaws=centre_jaws)
     return ViewGraspMethod(
         name=name, net=net, setup=setup or OrthographicSetup(), views=views[name],
         projection=projection or ProjectionSettings(),
         decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
         max_approach_up=max_approach_up, max_back_off_m=max_back_off_m,
-        centre_sigma_m=centre_sigma_m, upright_deg=upright_deg)
+        centre_sigma_m=centre_sigma_m, upright_deg=upright_deg, centre_jaws=centre_jaws)

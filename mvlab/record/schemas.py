@@ -48,7 +48,8 @@ Event fields (JSON Schemas in ``EVENT_SCHEMAS``; ``?`` marks nullable, ``+`` ext
   quality, outcome (success|failure|not_executed: a scored label that was not run), reason?
   (pose and view.index are null where a method found no grasp or used no view: grasp
   evaluation); optional (grasp labels, read by ``mvlab.grasp.dataset``): u, v, angle_rad,
-  width_px (the image grasp, pixels / radians), jaw_px, pixel_size_m, stroke_m
+  width_px (the image grasp, pixels / radians), jaw_px, pixel_size_m, stroke_m; optional
+  (grasp evaluation) target_fit (ok|too wide|too thin: ``mvlab.sim.fit`` on the target's pose)
 - mvlab.SceneSpec +: seed, objects [{instance_id, category?, urdf, scale, position (metres),
   orientation_xyzw}]
 - mvlab.Episode +: episode, event (start|end|summary)
@@ -198,9 +199,12 @@ EVENT_SCHEMAS: dict[str, dict] = {
             "jaw_px": {"type": "number"},
             "pixel_size_m": {"type": "number"},
             "stroke_m": {"type": "number"},
+            # grasp evaluation: could the gripper hold the target where it lay (mvlab.sim.fit)
+            "target_fit": {"type": "string", "enum": ["ok", "too wide", "too thin"]},
         },
         extra=True,
-        optional=("u", "v", "angle_rad", "width_px", "jaw_px", "pixel_size_m", "stroke_m"),
+        optional=("u", "v", "angle_rad", "width_px", "jaw_px", "pixel_size_m", "stroke_m",
+                  "target_fit"),
     ),
     "mvlab.SceneSpec": _object(
         {

@@ -117,11 +117,13 @@ class GripperConfig:
 
     stroke_m: largest opening (the paper's Robotiq 2F-140: 0.14); grasp_depth_m: how far past
     the nearest visible surface (along the approach) the pads' centre goes, so the pads close
-    across the object rather than on its rim.
+    across the object rather than on its rim; grip_force_n: the force (newtons) each finger
+    squeezes with.
     """
 
     stroke_m: float = 0.14
     grasp_depth_m: float = 0.03
+    grip_force_n: float = 40.0
 
 
 @dataclass
@@ -336,7 +338,8 @@ class GraspEvalTask:
     network methods' centre prior, a view's grasps tried by quality x a Gaussian (metres) of
     their distance from the object cloud's centroid (null: quality alone); upright_deg: network
     grasps within this tilt (degrees) of straight down are executed straight down (null: as
-    their view has them); record_frames: log
+    their view has them); centre_jaws: network grasps centred on the observed cloud along their
+    closing axis before their opening is sized (mvlab/episodes/picking.py); record_frames: log
     the camera frame and object clouds at every decision.
     """
 
@@ -356,6 +359,7 @@ class GraspEvalTask:
     max_back_off_m: float | None = 0.02
     centre_sigma_m: float | None = 0.03
     upright_deg: float | None = 30.0
+    centre_jaws: bool = True
     record_frames: bool = True
     progress: bool = True
 
@@ -374,11 +378,12 @@ class ClearTableTask:
     ours_steepest, which cleared 42 of 50 objects on seeds 0 and 1 in session 10, README
     "Clear the table"); grasp_views: its viewpoint setup (default sphere: the views the shipped
     network was trained on; orthographic: the paper's; recognition uses ``views``);
-    max_back_off_m, centre_sigma_m, upright_deg: the network methods' back-off limit, centre
-    prior and upright turn, as for grasp_eval. fit_gripper (object_set=synthetic): draw only
-    instances the gripper can hold in their resting pose (``mvlab.sim.library.fit``: some
-    library instances, plates or keyboards, are wider than the stroke in every direction or
-    thinner than the pads' height above the table); false draws any held-out instance.
+    max_back_off_m, centre_sigma_m, upright_deg, centre_jaws: the network methods' back-off
+    limit, centre prior, upright turn and jaw centring, as for grasp_eval. fit_gripper
+    (object_set=synthetic): draw only instances the gripper can hold in their resting pose
+    (``mvlab.sim.library.fit``: some library instances, plates or keyboards, are wider than the
+    stroke in every direction or thinner than the pads' height above the table); false draws
+    any held-out instance.
     """
 
     name: str = "clear_table"
@@ -394,6 +399,7 @@ class ClearTableTask:
     max_back_off_m: float | None = 0.02
     centre_sigma_m: float | None = 0.03
     upright_deg: float | None = 30.0
+    centre_jaws: bool = True
     object_set: str = "synthetic"
     fit_gripper: bool = True
     representation: RepresentationName = RepresentationName.learned

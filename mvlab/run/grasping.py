@@ -24,8 +24,11 @@ def gripper_geometry(cfg: DictConfig) -> GripperGeometry:
 
 
 def grasp_settings(cfg: DictConfig) -> GraspSettings:
-    """GraspSettings with ``cfg.sim.gripper.grasp_depth_m`` (metres past the visible surface)."""
-    return GraspSettings(grasp_depth_m=float(cfg.sim.gripper.grasp_depth_m))
+    """GraspSettings with ``cfg.sim.gripper.grasp_depth_m`` (metres past the visible surface)
+    and ``grip_force_n`` (newtons per finger)."""
+    gripper = cfg.sim.gripper
+    return GraspSettings(grasp_depth_m=float(gripper.grasp_depth_m),
+                         grip_force_n=float(gripper.grip_force_n))
 
 
 def object_physics(cfg: DictConfig) -> ObjectPhysics:

@@ -39,6 +39,7 @@ def check_settings(cfg: DictConfig) -> None:
     check_source(cfg)
     at_least(cfg, "seed", 0)
     at_least(cfg, "torch_threads", 1)
+    check_sim(cfg)
     TASK_CHECKS.get(cfg.task.name, lambda cfg: None)(cfg)
     own = getattr(importlib.import_module(f"mvlab.run.tasks.{cfg.task.name}"), "validate", None)
     if own is not None:
@@ -225,6 +226,15 @@ def check_offline_cv(cfg: DictConfig) -> None:
 def check_scene_capture(cfg: DictConfig) -> None:
     at_least(cfg, "task.objects", 1)
     at_least(cfg, "task.episodes", 1)
+
+
+def check_sim(cfg: DictConfig) -> None:
+    """The gripper and object physics every grasping task builds (``mvlab.run.grasping``)."""
+    for key in ("sim.gripper.stroke_m", "sim.gripper.grip_force_n", "sim.physics.density_kg_m3"):
+        if not value_of(cfg, key) > 0:
+            raise SettingsError(key, value_of(cfg, key), "must be > 0")
+    at_least(cfg, "sim.gripper.grasp_depth_m", 0)
+    at_least(cfg, "sim.physics.lateral_friction", 0)
 
 
 def check_make_dataset(cfg: DictConfig) -> None:

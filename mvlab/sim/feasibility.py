@@ -35,9 +35,15 @@ class Infeasible(StrEnum):
     BLOCKED_ON_APPROACH = "blocked_on_approach"
 
 
+def approach_axes(orientation: np.ndarray) -> np.ndarray:
+    """(3, 3) grasp frame axes in the world (columns: closing X, Y, approach Z) of a quaternion
+    [x, y, z, w]."""
+    return np.array(p.getMatrixFromQuaternion(list(map(float, orientation)))).reshape(3, 3)
+
+
 def approach_direction(orientation: np.ndarray) -> np.ndarray:
     """World approach direction (gripper +Z, unit) of a quaternion [x, y, z, w]."""
-    return np.array(p.getMatrixFromQuaternion(list(map(float, orientation)))).reshape(3, 3)[:, 2]
+    return approach_axes(orientation)[:, 2]
 
 
 def approach_allowed(cam_to_world: np.ndarray, max_approach_up: float) -> np.ndarray:
@@ -56,7 +62,7 @@ MIN_POINTS_BETWEEN_FINGERS = 5
 def _in_grasp_frame(points: np.ndarray, position: np.ndarray,
                     orientation: np.ndarray) -> np.ndarray:
     """(N, 3) world points (metres) in the grasp frame of a pose (quaternion [x, y, z, w])."""
-    rotation = np.array(p.getMatrixFromQuaternion(list(map(float, orientation)))).reshape(3, 3)
+    rotation = approach_axes(orientation)
     return (np.asarray(points, dtype=np.float64) - np.asarray(position, dtype=float)) @ rotation
 
 
@@ -85,6 +91,25 @@ def clearing_width(points: np.ndarray, position: np.ndarray, orientation: np.nda
     local = _in_grasp_frame(points, position, orientation)
     slab = _in_finger_slab(local, geometry)
     return float(2 * np.abs(local[slab, 0]).max()) if slab.any() else 0.0
+
+
+def centred_jaws(points: np.ndarray, position: np.ndarray, orientation: np.ndarray,
+                 geometry: GripperGeometry) -> tuple[np.ndarray, float]:
+    """The grasp position (3,) moved along its closing axis to the middle of the observed
+    points inside the fingers' slab, and the opening (metres) they then need (their extent
+    along that axis); the position unchanged and 0 when none lies there.
+
+    Both fingers close symmetrically, so an object held off-centre is pushed across the table
+    until the second finger meets it (a tall box topples) or, near the stroke, one finger lands
+    on it; centring the jaws on the cloud first keeps the grasp's place along the pads and its
+    angle, and closes on the object where it stands."""
+    local = _in_grasp_frame(points, position, orientation)
+    slab = _in_finger_slab(local, geometry)
+    if not slab.any():
+        return np.asarray(position, dtype=float), 0.0
+    low, high = local[slab, 0].min(), local[slab, 0].max()
+    closing = approach_axes(orientation)[:, 0]
+    return np.asarray(position, dtype=float) + (low + high) / 2 * closing, float(high - low)
 
 
 def gripper_blocked(client: int, gripper: Gripper, poses: Sequence[tuple[np.ndarray, np.ndarray]],

@@ -65,7 +65,8 @@ def fitting_draws(categories: list[str], first: int, seed: int, stroke_m: float,
                   per_category: int, rng: np.random.Generator) -> dict[str, list[int]]:
     """``count`` categories (in a random order) with ``per_category`` held-out instance offsets
     each, among the instances the gripper can hold; categories with too few are passed over."""
-    from mvlab.sim.library.fit import Fit, instance_fit
+    from mvlab.sim.fit import Fit
+    from mvlab.sim.library.fit import instance_fit
 
     draws: dict[str, list[int]] = {}
     for i in rng.permutation(len(categories)):
@@ -179,7 +180,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     options = {key: None if t[key] is None else float(t[key])
                for key in ("max_back_off_m", "centre_sigma_m", "upright_deg")}
     method = grasp_method(cfg, str(t.method), setup=viewpoint_setup(t.grasp_views.value),
-                          **options)
+                          centre_jaws=bool(t.centre_jaws), **options)
     geometry = gripper_geometry(cfg)
     replayed = None
     if cfg.source.kind.value == "replay":

@@ -119,7 +119,7 @@ def grasp_methods(cfg: DictConfig, names: list[str]) -> dict:
     return {name: grasp_method(cfg, name, setup=setup, decode=DecodeSettings(top_k=int(t.top_k)),
                                max_approach_up=float(t.max_approach_up),
                                max_back_off_m=back_off, centre_sigma_m=sigma,
-                               upright_deg=upright)
+                               upright_deg=upright, centre_jaws=bool(t.centre_jaws))
             for name in names}
 
 
