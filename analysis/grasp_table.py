@@ -6,14 +6,14 @@ One row per method, scenario, object set, network (the checkpoint digest the run
 names; scene_topdown's own network under scene_network), viewpoint setup (task.grasp_views; for
 ours, ours_random and ours_steepest, the methods it changes) and, for the network methods, the
 back-off limit (task.max_back_off_m), centre prior (task.centre_sigma_m), upright turn
-(task.upright_deg; runs before these two existed had neither) and jaw centring
-(task.centre_jaws; runs before session 11 had none; all labelled where they are not the
-default): success rate (#success / #attempts, Wilson 95% interval), first-attempt success,
-lifted rate, objects removed / placed, rounds cleared and ms per decision, and the success rate
-and rounds cleared counting only what the gripper could hold where it lay (``holdable``,
-``mvlab.episodes.grasp_eval``; runs before session 11 did not record it), all recomputed from
-each run's /grasp/attempt and /episode records. Runs of the same method, scenario, object set,
-network and views are pooled over their seeds; of two runs with the same seed (the same
+(task.upright_deg; runs before these two existed had neither), jaw centring (task.centre_jaws; runs
+before session 11 had none) and simulation step (sim.time_step_s; 1/240 s before session 11; all
+labelled where they are not the default): success rate (#success / #attempts, Wilson 95% interval),
+first-attempt success, lifted rate, objects removed / placed, rounds cleared and ms per decision,
+and the success rate and rounds cleared counting only what the gripper could hold where it lay
+(``holdable``, ``mvlab.episodes.grasp_eval``; runs before session 11 did not record it), all
+recomputed from each run's /grasp/attempt and /episode records. Runs of the same method, scenario,
+object set, network and views are pooled over their seeds; of two runs with the same seed (the same
 scenes) only the newer one counts, and a line says so.
 """
 
@@ -36,6 +36,7 @@ from mvlab.episodes.picking import (
     UPRIGHT_DEG,
 )
 from mvlab.record import Recording
+from mvlab.sim.world import WorldConfig
 
 METHOD_LABELS = {"antipodal": "Antipodal (analytic)",
                  "antipodal_3d": "Antipodal 3D (normals)", "ours_topdown": "Ours (top-down)",
@@ -43,6 +44,8 @@ METHOD_LABELS = {"antipodal": "Antipodal (analytic)",
                  "ours": "Ours",
                  "scene_topdown": "Scene top-down (GG-CNN-style)"}
 SCENARIO_ORDER = {"isolated": 0, "packed": 1, "pile": 2, "clutter": 3}
+TIME_STEP = f"1/{round(1 / WorldConfig().time_step)}"
+"""The default simulation step, as rows label theirs."""
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,7 @@ class GraspRun:
     path: Path
     task: dict
     views_setup: str
+    time_step: str
     seed: int
     start_time: str
     summary: dict
@@ -72,6 +76,7 @@ class Pooled:
     centre_prior: str = "-"
     upright: str = "-"
     centre_jaws: str = "-"
+    time_step: str = "-"
     attempts: list = field(default_factory=list)
     rounds: list = field(default_factory=list)
     runs: list[Path] = field(default_factory=list)
@@ -94,6 +99,8 @@ class Pooled:
                       else f"upright within {self.upright} deg"]
         if self.centre_jaws not in ("-", str(CENTRE_JAWS)):
             parts += ["jaws centred" if self.centre_jaws == "True" else "jaws not centred"]
+        if self.time_step not in ("-", TIME_STEP):
+            parts += [f"{self.time_step} s steps"]
         return ", ".join(parts)
 
 
@@ -109,7 +116,9 @@ def load_run(run: Path) -> GraspRun:
             if m.value["event"] == "end" and "method" in m.value:
                 rounds.setdefault(m.value["method"], []).append(m.value)
     cfg = run_config(run)
-    return GraspRun(run, cfg["task"], cfg["views"]["setup"], int(cfg.get("seed", 0)),
+    step = cfg.get("sim", {}).get("time_step_s", 1 / 240)  # before session 11: 1/240 s
+    return GraspRun(run, cfg["task"], cfg["views"]["setup"], f"1/{round(1 / step)}",
+                    int(cfg.get("seed", 0)),
                     start_time, json.loads((run / "summary.json").read_text()), attempts, rounds)
 
 
@@ -142,7 +151,7 @@ def pool(runs: list[GraspRun]) -> tuple[list[Pooled], list[str]]:
 
 def row_key(run: GraspRun, method: str) -> tuple[str, ...]:
     """(method, scenario, object set, network digest, grasp views, back-off limit, centre prior,
-    upright turn, jaw centring) of a method in a run."""
+    upright turn, jaw centring, simulation time step) of a method in a run."""
     # the checkpoint's identity (digest), not a figure; scene_topdown has its own
     network = "-" if method == "antipodal" else run.summary.get(
         "scene_network" if method == "scene_topdown" else "network", {}).get("digest", "-")
@@ -153,7 +162,7 @@ def row_key(run: GraspRun, method: str) -> tuple[str, ...]:
     jaws = "-" if method in ANALYTIC else str(run.task.get("centre_jaws", False))
     return (method, run.task["scenario"], run.task["object_set"], network,
             views if method in ("ours", "ours_random", "ours_steepest") else "-", back_off, prior,
-            turn, jaws)
+            turn, jaws, run.time_step)
 
 
 def seeds_text(seeds: list[int]) -> str:
@@ -177,6 +186,7 @@ def table(rows: list[Pooled]) -> pd.DataFrame:
             "objects": row.object_set, "network": row.network, "views": row.views,
             "back-off limit (m)": row.back_off, "centre prior (m)": row.centre_prior,
             "upright (deg)": row.upright, "jaws centred": row.centre_jaws,
+            "time step (s)": row.time_step,
             "seeds": seeds_text(row.seeds),
             "rounds": s["rounds"],
             "success rate (%)": f"{100 * s['success_rate']:.1f} "

@@ -18,8 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from analysis.recordings import markdown_cli, run_config
-from mvlab.sim.fit import gripper_fit
-from mvlab.sim.library.fit import instance_extent
+from mvlab.sim.library.fit import gripper_fit, instance_extent
 
 
 def object_rows(summary: dict, seed: int, stroke_m: float) -> pd.DataFrame:

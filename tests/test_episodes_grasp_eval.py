@@ -369,8 +369,8 @@ def test_attempts_on_a_box_too_wide_to_hold_count_apart(tmp_path):
     settings = EvalSettings(scenario="isolated", rounds=1, attempts_per_placement=2,
                             record_frames=False)
     rounds = [run_round(failing, "fail", objects, settings, 0, r) for r in range(2)]
-    fits = {(a["instance"], a["target_fit"]) for r in rounds for a in r.attempts}
-    assert fits == {("tray", "too wide"), ("cube", "ok")}
+    fits = {(a["instance"], a["target_holdable"]) for r in rounds for a in r.attempts}
+    assert fits == {("tray", False), ("cube", True)}
     assert [r.left_unholdable for r in rounds] == [0, 1]  # round 0 places the cube
     figures = summarize([a for r in rounds for a in r.attempts],
                         [r.end_event("fail", "isolated") for r in rounds])
@@ -379,6 +379,7 @@ def test_attempts_on_a_box_too_wide_to_hold_count_apart(tmp_path):
     assert figures["holdable"]["rounds_cleared"] == 1  # the tray's: nothing holdable was left
     hand = run_round(succeeding, "hand", objects, settings, 0, 1)
     assert hand.cleared and hand.cleared_holdable
-    old = summarize([{k: v for k, v in a.items() if k != "target_fit"} for a in hand.attempts],
+    old = summarize([{k: v for k, v in a.items() if k != "target_holdable"}
+                     for a in hand.attempts],
                     [hand.end_event("hand", "isolated")])
     assert old["holdable"] is None  # recordings from before the screen

@@ -2,8 +2,7 @@
 
 import pytest
 
-from mvlab.sim.fit import Fit, gripper_fit
-from mvlab.sim.library.fit import instance_extent, instance_fit
+from mvlab.sim.library.fit import Fit, gripper_fit, instance_extent, instance_fit
 
 
 def test_plates_are_too_wide_combs_too_thin_lemons_fine() -> None:

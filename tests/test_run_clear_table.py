@@ -92,8 +92,7 @@ def test_the_table_gets_only_instances_the_gripper_can_hold() -> None:
     import pytest
 
     from mvlab.run.tasks.clear_table import fitting_draws
-    from mvlab.sim.fit import Fit
-    from mvlab.sim.library.fit import instance_fit
+    from mvlab.sim.library.fit import Fit, instance_fit
 
     categories = ["apple", "comb", "lemon", "plate"]  # comb: too thin, plate: too wide
     draws = fitting_draws(categories, 6, 0, 0.14, 2, 2, np.random.default_rng(0))

@@ -11,12 +11,12 @@ Protocols (a round starts from one settled scene):
 * clutter: ``clutter_objects`` objects over the whole workspace, two baskets; until clear or
   ``clutter_failures`` consecutive failures.
 
-Holdable: at every attempt the target's pose is screened (``mvlab.sim.fit``: its convex hull
-narrower than the stroke in some horizontal direction, high enough for the pads); the attempt
-records the verdict (``target_fit``), a round's end the objects left on the table that no
-parallel gripper of this stroke could hold where they lie (``left_unholdable``), and the
-summary gives success and clearing both over everything and over what could be held (a YCB
-cracker box lying flat is 16 cm wide against a 14 cm stroke).
+Holdable: at every attempt the target is screened where it lies (``mvlab.sim.holdable``: does
+any top-down grasp on its footprint pass the analytic test on its full geometry); the attempt
+records the verdict (``target_holdable``), a round's end the objects left on the table that
+no such grasp could hold (``left_unholdable``), and the summary gives success and clearing
+both over everything and over what could be held (a YCB cracker box lying flat is 16 cm wide
+against a 14 cm stroke).
 
 Every attempt targets one visible object (the one with the fewest failed attempts, then the
 highest cloud top) and places it into the basket nearer to it; an object that ends in the
@@ -39,9 +39,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mvlab.episodes.picking import NO_GRASP, Picker, PickResult, log_grasp_view
-from mvlab.sim.fit import Fit, body_fit
 from mvlab.sim.grasp_execution import BasketRegion
 from mvlab.sim.gripper import Gripper, GripperGeometry
+from mvlab.sim.holdable import holdable
 from mvlab.sim.objects import ObjectSpec
 from mvlab.sim.perception import ObjectCloud, segment_by_mask
 from mvlab.sim.scenes import SceneConfig, SceneSpec, build_scene, generate_scene, sample_objects
@@ -181,9 +181,9 @@ class RoundResult:
 
 
 def attempt_event(method: str, scenario: str, round_index: int, attempt: int,
-                  spec: ObjectSpec, result: PickResult, target_fit: Fit = Fit.OK) -> dict:
+                  spec: ObjectSpec, result: PickResult, target_holdable: bool = True) -> dict:
     """The ``mvlab.GraspAttempt`` payload of one attempt (pose None: no grasp was found);
-    target_fit: the screen's verdict on the target's pose when it was chosen."""
+    target_holdable: the screen's verdict on the target where it lay when it was chosen."""
     d = result.decision
     return {
         "episode": round_index, "round": round_index, "attempt": attempt, "method": method,
@@ -196,7 +196,7 @@ def attempt_event(method: str, scenario: str, round_index: int, attempt: int,
         "outcome": "success" if result.success else "failure",
         "reason": None if result.success else (result.reason or NO_GRASP),
         "lifted": bool(result.lifted), "image_grasp": d.image_grasp if d else None,
-        "decision_ms": 1000.0 * d.seconds if d else None, "target_fit": str(target_fit),
+        "decision_ms": 1000.0 * d.seconds if d else None, "target_holdable": bool(target_holdable),
     }
 
 
@@ -235,12 +235,12 @@ def run_round(picker: Picker, method: str, objects: Sequence[ObjectSpec],
             if recorder is not None and settings.record_frames:
                 _log_frame(recorder, frame, clouds, world, round_index, t)
             target_spec = world.objects[target]
-            fit = body_fit(world.client, target, settings.gripper.stroke_m)
+            can_hold = holdable(world.client, target, settings.gripper, world.table_top_z)
             result = picker(world, gripper, target, clouds[target],
                             nearest_basket(world, clouds[target]),
                             attempt_rng(seed, settings.scenario, round_index, a, 1))
             event = attempt_event(method, settings.scenario, round_index, a, target_spec, result,
-                                  fit)
+                                  can_hold)
             attempts.append(event)
             if recorder is not None:
                 recorder.log_event("GraspAttempt", event, t)
@@ -254,7 +254,7 @@ def run_round(picker: Picker, method: str, objects: Sequence[ObjectSpec],
                 consecutive += 1
         off = _off_table(world)
         lost += len(off)
-        unholdable = sum(body_fit(world.client, b, settings.gripper.stroke_m) != Fit.OK
+        unholdable = sum(not holdable(world.client, b, settings.gripper, world.table_top_z)
                          for b in world.objects if b not in off)
     out = RoundResult(round_index, spec, tuple(attempts), len(bodies), removed, lost,
                       unholdable)
@@ -312,11 +312,11 @@ def summarize(attempts: Sequence[dict], rounds: Sequence[dict]) -> dict:
         o["success_rate"] = o["successes"] / o["attempts"]
     ms = [a["decision_ms"] for a in attempts if a["decision_ms"] is not None]
     low, high = wilson_interval(successes, n)
-    screened = all("target_fit" in a for a in attempts) and all(
+    screened = all("target_holdable" in a for a in attempts) and all(
         "cleared_holdable" in r for r in rounds)
     holdable = None
     if screened:
-        held = [a for a in attempts if a["target_fit"] == Fit.OK]
+        held = [a for a in attempts if a["target_holdable"]]
         held_ok = sum(a["outcome"] == "success" for a in held)
         holdable = {"attempts": len(held), "successes": held_ok,
                     "success_rate": held_ok / len(held) if held else None,

@@ -49,7 +49,7 @@ Event fields (JSON Schemas in ``EVENT_SCHEMAS``; ``?`` marks nullable, ``+`` ext
   (pose and view.index are null where a method found no grasp or used no view: grasp
   evaluation); optional (grasp labels, read by ``mvlab.grasp.dataset``): u, v, angle_rad,
   width_px (the image grasp, pixels / radians), jaw_px, pixel_size_m, stroke_m; optional
-  (grasp evaluation) target_fit (ok|too wide|too thin: ``mvlab.sim.fit`` on the target's pose)
+  (grasp evaluation) target_holdable (``mvlab.sim.holdable`` on the target where it lay)
 - mvlab.SceneSpec +: seed, objects [{instance_id, category?, urdf, scale, position (metres),
   orientation_xyzw}]
 - mvlab.Episode +: episode, event (start|end|summary)
@@ -199,12 +199,12 @@ EVENT_SCHEMAS: dict[str, dict] = {
             "jaw_px": {"type": "number"},
             "pixel_size_m": {"type": "number"},
             "stroke_m": {"type": "number"},
-            # grasp evaluation: could the gripper hold the target where it lay (mvlab.sim.fit)
-            "target_fit": {"type": "string", "enum": ["ok", "too wide", "too thin"]},
+            # grasp evaluation: could any top-down grasp hold the target where it lay
+            "target_holdable": {"type": "boolean"},
         },
         extra=True,
         optional=("u", "v", "angle_rad", "width_px", "jaw_px", "pixel_size_m", "stroke_m",
-                  "target_fit"),
+                  "target_holdable"),
     ),
     "mvlab.SceneSpec": _object(
         {

@@ -136,10 +136,14 @@ class PhysicsConfig:
 
 @dataclass
 class SimConfig:
-    """Simulation settings shared by every task that grasps (``mvlab.run.grasping``)."""
+    """Simulation settings shared by every task that grasps (``mvlab.run.grasping``).
+
+    time_step_s: pybullet's fixed step in seconds (1/480: ``mvlab.sim.world.WorldConfig``).
+    """
 
     gripper: GripperConfig = field(default_factory=GripperConfig)
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    time_step_s: float = 1.0 / 480.0
 
 
 class SceneKind(Enum):

@@ -39,8 +39,9 @@ def object_physics(cfg: DictConfig) -> ObjectPhysics:
 
 
 def world_config(cfg: DictConfig, base: WorldConfig | None = None) -> WorldConfig:
-    """``base`` (default WorldConfig()) with the run's object physics."""
-    return replace(base or WorldConfig(), physics=object_physics(cfg))
+    """``base`` (default WorldConfig()) with the run's object physics and time step."""
+    return replace(base or WorldConfig(), physics=object_physics(cfg),
+                   time_step=float(cfg.sim.time_step_s))
 
 
 def grasp_method(cfg: DictConfig, name: str, setup=None, **options):

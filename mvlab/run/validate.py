@@ -230,7 +230,8 @@ def check_scene_capture(cfg: DictConfig) -> None:
 
 def check_sim(cfg: DictConfig) -> None:
     """The gripper and object physics every grasping task builds (``mvlab.run.grasping``)."""
-    for key in ("sim.gripper.stroke_m", "sim.gripper.grip_force_n", "sim.physics.density_kg_m3"):
+    for key in ("sim.gripper.stroke_m", "sim.gripper.grip_force_n", "sim.physics.density_kg_m3",
+                "sim.time_step_s"):
         if not value_of(cfg, key) > 0:
             raise SettingsError(key, value_of(cfg, key), "must be > 0")
     at_least(cfg, "sim.gripper.grasp_depth_m", 0)

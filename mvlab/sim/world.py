@@ -53,12 +53,16 @@ class WorldConfig:
     inertia_from_file: load object URDFs with the inertia they state (else pybullet derives it
     from the collision shape). physics: the dynamics every loaded object gets instead of its
     URDF's (mass from volume x density, computed inertia, friction; ``mvlab.sim.physics``),
-    the same for every object set; None keeps what each URDF states.
+    the same for every object set; None keeps what each URDF states. time_step: pybullet's fixed
+    step (s); at 1/240 s the 40 N grip squeezed light objects (a 4 g eraser) out of the pads
+    where a real grip holds them (an ideal centred grasp on one failed at 40 N and held at 1/480
+    s or at 20 N; held-out thin library instances, ours_steepest: 21 of 66 attempts at 1/240 s,
+    30 of 35 at 1/480 s).
     """
 
     gui: bool = False
     gravity: float = 9.81
-    time_step: float = 1.0 / 240.0
+    time_step: float = 1.0 / 480.0
     table_height: float = 0.70
     table_thickness: float = 0.05
     table_size_xy: tuple[float, float] = (1.0, 1.4)

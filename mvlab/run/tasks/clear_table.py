@@ -65,8 +65,7 @@ def fitting_draws(categories: list[str], first: int, seed: int, stroke_m: float,
                   per_category: int, rng: np.random.Generator) -> dict[str, list[int]]:
     """``count`` categories (in a random order) with ``per_category`` held-out instance offsets
     each, among the instances the gripper can hold; categories with too few are passed over."""
-    from mvlab.sim.fit import Fit
-    from mvlab.sim.library.fit import instance_fit
+    from mvlab.sim.library.fit import Fit, instance_fit
 
     draws: dict[str, list[int]] = {}
     for i in rng.permutation(len(categories)):
