@@ -47,16 +47,25 @@ grasp-model: $(STAMP)
 		task.output=mvlab/models/weights/grasp_net.pt
 
 # The grasp evaluation table of the README (paper Table III plus pile and clutter rows): every
-# method x scenario on the YCB set, the default sphere grasp views (task.grasp_views, the views
-# the network trains on), a Hydra sweep running two jobs at a time (joblib launcher), then the
-# table recomputed from the recordings.
+# method x scenario on the YCB set (seed 0), the isolated rows again on seed 1, and one
+# placement of every held-out library instance (seeds 0 and 1); the default sphere grasp views
+# (task.grasp_views, the views the network trains on); Hydra sweeps running two jobs at a time
+# (joblib launcher, one torch thread each), then the table recomputed from the recordings.
+# About 45 minutes on 2 cores.
 GRASP_TABLE := recordings/grasp_table
+GRASP_METHODS := ours,ours_topdown,ours_random,ours_steepest,antipodal,antipodal_3d,scene_topdown
+GRASP_SWEEP := $(BIN)/mvlab -m task=grasp_eval task.progress=false torch_threads=1 \
+	hydra/launcher=joblib hydra.launcher.n_jobs=2
 grasp-table: $(STAMP)
-	$(BIN)/mvlab -m task=grasp_eval task.scenario=isolated,pile,packed,clutter \
-		task.method=ours,ours_topdown,ours_random,ours_steepest,antipodal,antipodal_3d,scene_topdown \
-		task.progress=false hydra/launcher=joblib hydra.launcher.n_jobs=2 \
+	$(GRASP_SWEEP) task.scenario=isolated,pile,packed,clutter task.method=$(GRASP_METHODS) \
 		hydra.sweep.dir=$(GRASP_TABLE)
-	$(BIN)/python -m analysis.grasp_table $(GRASP_TABLE) -o $(GRASP_TABLE)/grasp.md
+	$(GRASP_SWEEP) task.scenario=isolated task.method=$(GRASP_METHODS) seed=1 \
+		hydra.sweep.dir=recordings/grasp_eval/isolated-seed1
+	$(GRASP_SWEEP) task.object_set=library_heldout task.rounds=1 \
+		task.method=ours,ours_steepest,antipodal seed=0,1 \
+		hydra.sweep.dir=recordings/grasp_eval/library-heldout
+	$(BIN)/python -m analysis.grasp_table $(GRASP_TABLE) recordings/grasp_eval \
+		-o $(GRASP_TABLE)/grasp.md
 
 # The open-ended table of the README: 3 view setups x 3 modalities x 2 poolings, 10 experiments
 # each; the depth rows again with task.alpha=1e-30; stacked EfficientNet-Lite RGB encoders (the

@@ -3,7 +3,8 @@
 Each job renders its own small synthetic dataset (``dataset.seed`` = job number, so no two jobs
 share a cache entry), describes it with the GOOD descriptor and runs the open-ended protocol;
 every launcher starts from an empty cache of its own, so all do the same work. The Ray cluster
-is started on 127.0.0.1 before its sweep is timed (a warm cluster; its start is reported apart).
+is started on 127.0.0.1 and has run one trivial task per CPU before its sweep is timed (a warm
+cluster: its raylet, agents and worker pool are up; its start is reported apart).
 
 wall_s is the whole ``mvlab -m`` command; job_s each job's time inside its worker (from its
 ``.hydra/`` files, written as the job starts, to its ``summary.json``); overhead_per_job_s =

@@ -41,8 +41,9 @@ def _listening(port: int) -> bool:
 @contextmanager
 def local_ray_cluster(cwd: str | Path = ".", num_cpus: int = 2,
                       timeout_s: float = 90.0) -> Iterator[dict[str, str]]:
-    """Start the head node, yield the environment a driver needs to join it (``RAY_ADDRESS``,
-    the token, :data:`LOOPBACK_ENV`), then stop it.
+    """Start the head node, wait until it runs tasks (a probe driver runs one per CPU), yield
+    the environment a driver needs to join it (``RAY_ADDRESS``, the token,
+    :data:`LOOPBACK_ENV`), then stop it.
 
     Ray's workers run in the head's working directory, not the driver's: start it in ``cwd``,
     the directory the sweep's relative paths (run directories, caches) are meant from.
@@ -77,9 +78,31 @@ def _cluster(cwd: Path, temp_dir: Path, num_cpus: int,
                 tail = log_path.read_text(errors="replace")[-2000:]
                 raise RuntimeError(f"ray head on 127.0.0.1:{port} did not start: {tail}")
             time.sleep(0.2)
+        _run_probe(full_env | env, num_cpus, cwd, max(deadline - time.monotonic(), 1.0),
+                   log_path)
         yield env
     finally:
         _stop(head)
+
+
+PROBE = """import ray
+ray.init(log_to_driver=False)
+ping = ray.remote(num_cpus=1)(lambda i: i)
+ray.get([ping.remote(i) for i in range({n})])
+"""
+"""A driver that runs one trivial task per CPU."""
+
+
+def _run_probe(env: dict[str, str], num_cpus: int, cwd: Path, timeout_s: float,
+               log_path: Path) -> None:
+    """Run :data:`PROBE` on the cluster: its port listens before its raylet, agents and worker
+    pool are up, and a sweep timed from then would pay for their start."""
+    probe = subprocess.run([sys.executable, "-c", PROBE.format(n=num_cpus)], env=env, cwd=cwd,
+                           capture_output=True, text=True, timeout=timeout_s)
+    if probe.returncode != 0:
+        tail = log_path.read_text(errors="replace")[-1000:]
+        raise RuntimeError(f"ray head {env['RAY_ADDRESS']} runs no tasks: "
+                           f"{probe.stderr[-1000:]} {tail}")
 
 
 def _stop(head: subprocess.Popen, grace_s: float = 40.0) -> None:
