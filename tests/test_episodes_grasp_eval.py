@@ -383,3 +383,31 @@ def test_attempts_on_a_box_too_wide_to_hold_count_apart(tmp_path):
                      for a in hand.attempts],
                     [hand.end_event("hand", "isolated")])
     assert old["holdable"] is None  # recordings from before the screen
+
+
+def test_network_grasps_are_centred_on_the_cloud_along_their_closing_axis(tmp_path):
+    from scipy.spatial.transform import Rotation
+
+    from mvlab.views import viewpoint_setup
+
+    objects, net, settings = _one_box(tmp_path, (0.10, 0.07, 0.05), rounds=6)
+    offsets = {}
+    for centre in (False, True):
+        method = make_method("ours_steepest", net=net, setup=viewpoint_setup("sphere"),
+                             centre_jaws=centre)
+        found = []
+
+        def pick(world, gripper, body, cloud, basket, rng, method=method, found=found):
+            decision = method.decide(world, gripper, body, cloud, rng)
+            if decision is not None:  # the box's centre from the pads' centre, closing axis
+                closing = Rotation.from_quat(decision.orientation).as_matrix()[:, 0]
+                centre_xyz = world.aabb(body).mean(axis=0)
+                found.append(abs(float((centre_xyz - decision.position) @ closing)))
+            return PickResult(decision, False, False, "nothing_grasped")
+
+        for r in range(settings.round_count(len(objects))):
+            run_round(pick, "ours_steepest", objects, settings, 0, r)
+        offsets[centre] = np.array(found)
+    assert len(offsets[True]) == len(offsets[False]) == 6
+    assert offsets[True].max() < 0.01  # the observed points are centred within millimetres
+    assert offsets[True].mean() < offsets[False].mean()
