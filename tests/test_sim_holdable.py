@@ -33,6 +33,8 @@ def _resting_box(client: int, size: tuple[float, float, float], yaw: float = 0.0
     ((0.072, 0.164, 0.213), True),  # the same box standing on its end
     ((0.213, 0.072, 0.164), True),  # on its side
     ((0.06, 0.04, 0.006), False),  # 6 mm thin: the pads stop 5 mm above the table
+    ((0.14, 0.07, 0.009), True),  # a phone: the pads' lower edge closes on it
+    ((0.30, 0.133, 0.04), True),  # 133 mm wide: within the stroke, less than the 2 cm margin
     ((0.06, 0.04, 0.03), True),
 ])
 def test_what_a_top_down_grasp_can_hold(client, size, expected):
