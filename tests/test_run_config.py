@@ -105,28 +105,27 @@ def test_a_source_the_task_does_not_read_is_a_settings_error(overrides, message)
     assert str(err.value) == message
 
 
-@pytest.mark.parametrize(("override", "message"), [
-    ("task.ema_decay=1.0", "task.ema_decay=1.0: must be null (off) or in (0, 1)"),
-    ("task.max_rotation_deg=-5", "task.max_rotation_deg=-5.0: must be in [0.0, 180.0]"),
-    ("task.quality_weight=0", "task.quality_weight=0.0: must be > 0"),
+@pytest.mark.parametrize(("task", "override", "message"), [
+    ("train_grasp", "task.ema_decay=1.0", "task.ema_decay=1.0: must be null (off) or in (0, 1)"),
+    ("train_grasp", "task.max_rotation_deg=-5",
+     "task.max_rotation_deg=-5.0: must be in [0.0, 180.0]"),
+    ("train_grasp", "task.quality_weight=0", "task.quality_weight=0.0: must be > 0"),
+    ("grasp_eval", "sim.gripper.grip_force_n=0", "sim.gripper.grip_force_n=0.0: must be > 0"),
+    ("grasp_eval", "sim.gripper.stroke_m=-0.1", "sim.gripper.stroke_m=-0.1: must be > 0"),
+    ("grasp_eval", "sim.physics.lateral_friction=-1",
+     "sim.physics.lateral_friction=-1.0: must be >= 0"),
 ])
-def test_a_training_setting_that_cannot_work_is_a_settings_error(override, message):
+def test_a_training_or_simulation_setting_that_cannot_work_is_a_settings_error(task, override,
+                                                                               message):
     from mvlab.run.validate import SettingsError, check_settings
 
     with pytest.raises(SettingsError) as err:
-        check_settings(_compose("task=train_grasp", override))
+        check_settings(_compose(f"task={task}", override))
     assert str(err.value) == message
+
+
+def test_a_null_ema_decay_is_allowed():
+    from mvlab.run.validate import check_settings
+
     check_settings(_compose("task=train_grasp", "task.ema_decay=null"))
 
-
-@pytest.mark.parametrize(("override", "message"), [
-    ("sim.gripper.grip_force_n=0", "sim.gripper.grip_force_n=0.0: must be > 0"),
-    ("sim.gripper.stroke_m=-0.1", "sim.gripper.stroke_m=-0.1: must be > 0"),
-    ("sim.physics.lateral_friction=-1", "sim.physics.lateral_friction=-1.0: must be >= 0"),
-])
-def test_a_simulation_setting_that_cannot_work_is_a_settings_error(override, message):
-    from mvlab.run.validate import SettingsError, check_settings
-
-    with pytest.raises(SettingsError) as err:
-        check_settings(_compose("task=grasp_eval", override))
-    assert str(err.value) == message
