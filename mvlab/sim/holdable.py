@@ -7,13 +7,13 @@ most ``MAX_GRID`` a side), over the footprint of the body's collision solids, cl
 along and across the footprint's principal axes and every ``TURN_STEP_DEG``, the pads' centre
 ``depth_m`` below the body's top or as low as the fingertips may go (``clearance_m`` above the
 table), tried nearest the footprint's centre first in batches of ``BATCH``. A body is holdable when
-at least one candidate is valid under ``SCREEN``: both jaws touch it (closing with the pads' lowest
-``SCREEN_PAD_M``), the opening fits the stroke (the execution clamps its margin to it), the fingers
-sweep in free and on each side a contact normal lies in the friction cone of the simulated friction
-(0.6); unlike the labels, the closing line may pass anywhere relative to the centre of mass (far
-from it a grasp is likely to slip, not impossible). A YCB cracker box lying flat (16 x 21 cm) is not
-holdable with a 14 cm stroke; standing, it is. Grasp evaluation uses it to report success over what
-a parallel gripper could have held at all.
+at least one candidate is valid under ``SCREEN`` (``NEAR_STROKE`` where the opening fits only with a
+smaller margin): both jaws touch it (closing with the pads' lowest ``SCREEN_PAD_M``), the opening
+fits the stroke, the fingers sweep in free and on each side a contact normal lies in the friction
+cone of the simulated friction (0.6); unlike the labels, the closing line may pass anywhere relative
+to the centre of mass (far from it a grasp is likely to slip, not impossible). A YCB cracker box
+lying flat (16 x 21 cm) is not holdable with a 14 cm stroke; standing, it is. Grasp evaluation uses
+it to report success over what a parallel gripper could have held at all.
 """
 
 from __future__ import annotations
@@ -84,15 +84,14 @@ def top_down_candidates(client: int, body: int, geometry: GripperGeometry, table
     rotations = np.stack([closing, np.cross(down, closing), np.broadcast_to(down, closing.shape)],
                          axis=2)
     grid = np.array([(x, y, z) for x in xs for y in ys])
-    centre = (low[:2] + high[:2]) / 2
-    grid = grid[np.argsort(np.linalg.norm(grid[:, :2] - centre, axis=1), kind="stable")]
+    grid = grid[np.argsort(np.linalg.norm(grid[:, :2] - middle[:2], axis=1), kind="stable")]
     return (np.repeat(grid, len(turns), axis=0),
             np.tile(rotations, (len(grid), 1, 1)))
 
 
 def holdable(client: int, body: int, geometry: GripperGeometry, table_z: float) -> bool:
     """Whether some top-down grasp of the grid passes the analytic test on ``body`` as it lies
-    (``SCREEN``; ``NEAR_STROKE`` for the candidates that fit only without the margin)."""
+    (``SCREEN``; ``NEAR_STROKE`` for the candidates that fit only with a smaller margin)."""
     pads = replace(geometry, pad_length_m=min(SCREEN_PAD_M, geometry.pad_length_m))
     positions, rotations = top_down_candidates(client, body, pads, table_z)
     near = []
