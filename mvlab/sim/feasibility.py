@@ -35,7 +35,7 @@ class Infeasible(StrEnum):
     BLOCKED_ON_APPROACH = "blocked_on_approach"
 
 
-def approach_axes(orientation: np.ndarray) -> np.ndarray:
+def grasp_axes(orientation: np.ndarray) -> np.ndarray:
     """(3, 3) grasp frame axes in the world (columns: closing X, Y, approach Z) of a quaternion
     [x, y, z, w]."""
     return np.array(p.getMatrixFromQuaternion(list(map(float, orientation)))).reshape(3, 3)
@@ -43,7 +43,7 @@ def approach_axes(orientation: np.ndarray) -> np.ndarray:
 
 def approach_direction(orientation: np.ndarray) -> np.ndarray:
     """World approach direction (gripper +Z, unit) of a quaternion [x, y, z, w]."""
-    return approach_axes(orientation)[:, 2]
+    return grasp_axes(orientation)[:, 2]
 
 
 def approach_allowed(cam_to_world: np.ndarray, max_approach_up: float) -> np.ndarray:
@@ -62,7 +62,7 @@ MIN_POINTS_BETWEEN_FINGERS = 5
 def _in_grasp_frame(points: np.ndarray, position: np.ndarray,
                     orientation: np.ndarray) -> np.ndarray:
     """(N, 3) world points (metres) in the grasp frame of a pose (quaternion [x, y, z, w])."""
-    rotation = approach_axes(orientation)
+    rotation = grasp_axes(orientation)
     return (np.asarray(points, dtype=np.float64) - np.asarray(position, dtype=float)) @ rotation
 
 
@@ -108,7 +108,7 @@ def centred_jaws(points: np.ndarray, position: np.ndarray, orientation: np.ndarr
     if not slab.any():
         return np.asarray(position, dtype=float), 0.0
     low, high = local[slab, 0].min(), local[slab, 0].max()
-    closing = approach_axes(orientation)[:, 0]
+    closing = grasp_axes(orientation)[:, 0]
     return np.asarray(position, dtype=float) + (low + high) / 2 * closing, float(high - low)
 
 
