@@ -1,5 +1,5 @@
-"""Jaw centring on the observed cloud (``mvlab.sim.feasibility.centred_jaws``), with real
-pybullet grasps on a tall box."""
+"""Jaw centring on the observed cloud (``mvlab.sim.feasibility.centred_jaws``) and the contact
+check (``contacts_antipodal``), with real pybullet grasps on boxes."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from mvlab.sim.feasibility import centred_jaws, clearing_width
+from mvlab.sim.feasibility import centred_jaws, clearing_width, contact_slopes, contacts_antipodal
 from mvlab.sim.grasp_execution import BasketRegion, execute_grasp
 from mvlab.sim.gripper import Gripper, GripperGeometry
 
@@ -37,13 +37,14 @@ def test_jaws_move_to_the_middle_of_the_points_between_them():
     assert width == 0.0
 
 
-def _attempt_on_box(half: tuple[float, float, float], grasp: np.ndarray, centre: bool):
+def _attempt_on_box(half: tuple[float, float, float], grasp: np.ndarray, centre: bool,
+                    orientation: np.ndarray = TOP_DOWN):
     """One top-down attempt on a 100 g box of half extents ``half`` (metres) resting at the
     origin of a fresh world, opened as its observed top needs, centred on it first or not."""
     geometry = GripperGeometry()
     cloud = _box_cloud((-half[0], -half[1], 0.0), (half[0], half[1], 2 * half[2]))
-    position, width = (centred_jaws(cloud, grasp, TOP_DOWN, geometry) if centre
-                       else (grasp, clearing_width(cloud, grasp, TOP_DOWN, geometry)))
+    position, width = (centred_jaws(cloud, grasp, orientation, geometry) if centre
+                       else (grasp, clearing_width(cloud, grasp, orientation, geometry)))
     client = p.connect(p.DIRECT)
     try:
         p.setGravity(0, 0, -9.81, physicsClientId=client)
@@ -56,8 +57,8 @@ def _attempt_on_box(half: tuple[float, float, float], grasp: np.ndarray, centre:
         for _ in range(60):
             p.stepSimulation(physicsClientId=client)
         basket = BasketRegion(aabb_min=(0.3, -0.1, 0.0), aabb_max=(0.5, 0.1, 0.3))
-        return execute_grasp(client, Gripper(client, geometry), position, TOP_DOWN, width, box,
-                             basket)
+        return execute_grasp(client, Gripper(client, geometry), position, orientation, width,
+                             box, basket)
     finally:
         p.disconnect(physicsClientId=client)
 
@@ -69,3 +70,40 @@ def test_an_off_centre_grasp_on_a_box_near_the_stroke_holds_once_centred():
     off = np.array([0.03, 0.0, 0.03])
     assert _attempt_on_box(half, off, centre=False).reason == "nothing_grasped"
     assert _attempt_on_box(half, off, centre=True).success
+
+
+def test_a_grasp_across_a_box_corner_fails_and_the_contact_check_rejects_it():
+    # a 16 x 21 cm box lying flat (a YCB cracker box) is wider than the 14 cm stroke both ways;
+    # closing at 45 degrees across a corner, on an 8 cm chord, each jaw meets a face at 45 degrees
+    geometry = GripperGeometry()
+    half = (0.08, 0.105, 0.03)
+    across = np.array(p.getQuaternionFromEuler([np.pi, 0.0, -np.pi / 4]))  # closing along (1, -1)
+    corner = np.array([half[0], half[1], 0.03]) - 0.04 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    cloud = _box_cloud((-half[0], -half[1], 0.0), (half[0], half[1], 2 * half[2]))
+    position, width = centred_jaws(cloud, corner, across, geometry)
+    assert 0.08 < width < 0.11  # the chord, plus the pads' width at 45 degrees
+    assert min(contact_slopes(cloud, position, across, geometry)) > 0.8
+    assert not contacts_antipodal(cloud, position, across, geometry, mu=0.5)
+    assert not _attempt_on_box(half, corner, centre=True, orientation=across).success
+    # square to a 6 cm wide box both jaws meet their faces head on, and it holds
+    small = (0.03, 0.05, 0.03)
+    square = np.array([0.0, 0.0, 0.03])
+    cloud = _box_cloud((-small[0], -small[1], 0.0), (small[0], small[1], 2 * small[2]))
+    assert max(contact_slopes(cloud, square, TOP_DOWN, geometry)) < 0.05
+    assert contacts_antipodal(cloud, square, TOP_DOWN, geometry, mu=0.5)
+    assert _attempt_on_box(small, square, centre=True).success
+
+
+def test_contact_slopes_follow_a_cylinder_outline_off_its_axis():
+    # a 7 cm can seen from above: closing through its axis the jaws meet it square, 2 cm to the
+    # side they meet its outline at a slant; with no points in the pads' reach nothing is told
+    geometry = GripperGeometry()
+    angles = np.linspace(0, 2 * np.pi, 720, endpoint=False)
+    rings = [np.column_stack([r * np.cos(angles), r * np.sin(angles), np.full(720, 0.1)])
+             for r in np.arange(0.002, 0.0351, 0.002)]
+    cloud = np.concatenate(rings)
+    through = contact_slopes(cloud, np.array([0.0, 0.0, 0.1]), TOP_DOWN, geometry)
+    aside = contact_slopes(cloud, np.array([0.0, 0.02, 0.1]), TOP_DOWN, geometry)
+    assert max(through) < 0.1
+    assert min(aside) > 0.5
+    assert contact_slopes(cloud, np.array([0.0, 0.2, 0.1]), TOP_DOWN, geometry) is None

@@ -52,7 +52,13 @@ from mvlab.grasp.inference import predict_grasp_maps
 from mvlab.grasp.representation import Grasp2D, Grasp6D, grasp_to_world, metric_depth_image, upright
 from mvlab.models.grasp_net import GraspNet
 from mvlab.record.schemas import GRASP_QUALITY_TOPIC, GRASP_VIEW_TOPIC
-from mvlab.sim.feasibility import MAX_APPROACH_UP, centred_jaws, clearing_width, placement_check
+from mvlab.sim.feasibility import (
+    MAX_APPROACH_UP,
+    centred_jaws,
+    clearing_width,
+    contacts_antipodal,
+    placement_check,
+)
 from mvlab.sim.grasp_execution import BasketRegion, GraspSettings, execute_grasp
 from mvlab.sim.gripper import Gripper, clear_of_floor
 from mvlab.sim.perception import ObjectCloud, segment_by_mask
@@ -82,6 +88,8 @@ UPRIGHT_DEG = 30.0
 """Default tilt (degrees) within which a network grasp is executed straight down."""
 CENTRE_JAWS = True
 """Default: network grasps are centred on the observed cloud along their closing axis."""
+CONTACT_MU = 0.5
+"""Default friction coefficient of the network methods' contact check (``NetworkGraspMethod``)."""
 
 
 @dataclass(frozen=True)
@@ -199,6 +207,12 @@ class NetworkGraspMethod:
     between its fingers (``mvlab.sim.feasibility.centred_jaws``) before its opening is sized:
     the network places a grasp's pixel anywhere on the object, and the symmetric fingers then
     push the object sideways while closing (README "Grasp evaluation" has the measurements).
+
+    contact_mu: a grasp is skipped where either jaw meets the observed outline (seen along the
+    approach) turned from square to the closing axis by more than a friction cone of this
+    coefficient allows (``mvlab.sim.feasibility.contacts_antipodal``; None: no check). The
+    network's quality does not know the friction cone: on a YCB cracker box lying flat, wider
+    than the stroke, it grasps across a corner, and the box slides out.
     """
 
     name: str
@@ -211,9 +225,10 @@ class NetworkGraspMethod:
     centre_sigma_m: float | None = CENTRE_SIGMA_M
     upright_deg: float | None = UPRIGHT_DEG
     centre_jaws: bool = CENTRE_JAWS
+    contact_mu: float | None = CONTACT_MU
 
     def __post_init__(self) -> None:
-        for name in ("max_back_off_m", "centre_sigma_m", "upright_deg"):
+        for name in ("max_back_off_m", "centre_sigma_m", "upright_deg", "contact_mu"):
             value = getattr(self, name)
             if value is not None and not value >= 0:
                 raise ValueError(f"{self.name}: {name} must be None or >= 0, got {value}")
@@ -248,6 +263,10 @@ class NetworkGraspMethod:
                 candidates, quality = lifted[index]
                 for c in candidates:
                     if (c.back_off_m <= limit) != within:
+                        continue
+                    if self.contact_mu is not None and not contacts_antipodal(
+                            cloud, c.position, c.grasp.quaternion, gripper.geometry,
+                            self.contact_mu):
                         continue
                     if placement_check(world.client, gripper, c.position, c.grasp.quaternion,
                                        c.grasp.width, body, self.execution, self.max_approach_up,
@@ -467,7 +486,8 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
                 max_back_off_m: float | None = MAX_BACK_OFF_M,
                 centre_sigma_m: float | None = CENTRE_SIGMA_M,
                 upright_deg: float | None = UPRIGHT_DEG,
-                centre_jaws: bool = CENTRE_JAWS) -> GraspMethod:
+                centre_jaws: bool = CENTRE_JAWS,
+                contact_mu: float | None = CONTACT_MU) -> GraspMethod:
     """ours | ours_topdown | ours_random | antipodal | antipodal_3d | scene_topdown (see the
     module docstring).
 
@@ -475,8 +495,9 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
     projection / decode default to the orthographic setup, the default projection and
     DecodeSettings(top_k=TOP_K); execution is the GraspSettings
     the picker executes with (its width margin and pre-grasp distance shape the check);
-    max_back_off_m / centre_sigma_m / upright_deg / centre_jaws: the network methods' back-off
-    limit, centre prior, upright turn and jaw centring (``NetworkGraspMethod``).
+    max_back_off_m / centre_sigma_m / upright_deg / centre_jaws / contact_mu: the network
+    methods' back-off limit, centre prior, upright turn, jaw centring and contact check
+    (``NetworkGraspMethod``).
     """
     execution = execution or GraspSettings()
     if name in ANALYTIC:
@@ -496,10 +517,11 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
                                 decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
                                 max_approach_up=max_approach_up, max_back_off_m=max_back_off_m,
                                 centre_sigma_m=centre_sigma_m, upright_deg=upright_deg,
-                                centre_jaws=centre_jaws)
+                                centre_jaws=centre_jaws, contact_mu=contact_mu)
     return ViewGraspMethod(
         name=name, net=net, setup=setup or OrthographicSetup(), views=views[name],
         projection=projection or ProjectionSettings(),
         decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
         max_approach_up=max_approach_up, max_back_off_m=max_back_off_m,
-        centre_sigma_m=centre_sigma_m, upright_deg=upright_deg, centre_jaws=centre_jaws)
+        centre_sigma_m=centre_sigma_m, upright_deg=upright_deg, centre_jaws=centre_jaws,
+        contact_mu=contact_mu)

@@ -343,7 +343,9 @@ class GraspEvalTask:
     their distance from the object cloud's centroid (null: quality alone); upright_deg: network
     grasps within this tilt (degrees) of straight down are executed straight down (null: as
     their view has them); centre_jaws: network grasps centred on the observed cloud along their
-    closing axis before their opening is sized (mvlab/episodes/picking.py); record_frames: log
+    closing axis before their opening is sized (mvlab/episodes/picking.py); contact_mu: network
+    grasps whose jaws meet the observed outline outside a friction cone of this coefficient are
+    skipped (null: no check; mvlab/episodes/picking.py); record_frames: log
     the camera frame and object clouds at every decision.
     """
 
@@ -364,6 +366,7 @@ class GraspEvalTask:
     centre_sigma_m: float | None = 0.03
     upright_deg: float | None = 30.0
     centre_jaws: bool = True
+    contact_mu: float | None = 0.5
     record_frames: bool = True
     progress: bool = True
 
@@ -382,8 +385,9 @@ class ClearTableTask:
     ours_steepest, which cleared 456 of 500 objects over seeds 0-9 in session 11, README
     "Clear the table"); grasp_views: its viewpoint setup (default sphere: the views the shipped
     network was trained on; orthographic: the paper's; recognition uses ``views``);
-    max_back_off_m, centre_sigma_m, upright_deg, centre_jaws: the network methods' back-off
-    limit, centre prior, upright turn and jaw centring, as for grasp_eval. fit_gripper
+    max_back_off_m, centre_sigma_m, upright_deg, centre_jaws, contact_mu: the network methods'
+    back-off limit, centre prior, upright turn, jaw centring and contact check, as for
+    grasp_eval. fit_gripper
     (object_set=synthetic): draw only instances the gripper can hold in their resting pose
     (``mvlab.sim.library.fit``: some library instances, plates or keyboards, are wider than the
     stroke in every direction or thinner than the pads' height above the table); false draws
@@ -404,6 +408,7 @@ class ClearTableTask:
     centre_sigma_m: float | None = 0.03
     upright_deg: float | None = 30.0
     centre_jaws: bool = True
+    contact_mu: float | None = 0.5
     object_set: str = "synthetic"
     fit_gripper: bool = True
     representation: RepresentationName = RepresentationName.learned

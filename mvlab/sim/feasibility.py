@@ -112,6 +112,43 @@ def centred_jaws(points: np.ndarray, position: np.ndarray, orientation: np.ndarr
     return np.asarray(position, dtype=float) + (low + high) / 2 * closing, float(high - low)
 
 
+CONTACT_BINS = 4
+"""Strips across the pads' width in which ``contact_slopes`` reads the outline at each jaw."""
+
+
+def contact_slopes(points: np.ndarray, position: np.ndarray, orientation: np.ndarray,
+                   geometry: GripperGeometry) -> tuple[float, float] | None:
+    """How far the observed outline where each jaw meets it turns from square to the closing
+    axis: |dx / dy| of a line through the outermost point of each strip (``CONTACT_BINS``
+    across the pads' width) of the points inside the fingers' slab, seen along the approach
+    (grasp frame), at the -x and +x jaw; None when fewer than two strips hold points.
+
+    A contact's normal lies in a friction cone of coefficient mu about the closing axis when its
+    slope is at most mu: a grasp across a box's corner meets two faces at 45 degrees (slope 1)
+    and squeezes the box out; across a cylinder's axis both slopes are near 0, off it they grow.
+    """
+    local = _in_grasp_frame(points, position, orientation)
+    slab = local[_in_finger_slab(local, geometry)]
+    half = geometry.pad_width_m / 2
+    strip = np.clip(((slab[:, 1] + half) / (2 * half) * CONTACT_BINS).astype(int), 0,
+                    CONTACT_BINS - 1)
+    used = np.unique(strip)
+    if len(used) < 2:
+        return None
+    y = np.array([slab[strip == s, 1].mean() for s in used])
+    low = np.array([slab[strip == s, 0].min() for s in used])
+    high = np.array([slab[strip == s, 0].max() for s in used])
+    return abs(float(np.polyfit(y, low, 1)[0])), abs(float(np.polyfit(y, high, 1)[0]))
+
+
+def contacts_antipodal(points: np.ndarray, position: np.ndarray, orientation: np.ndarray,
+                       geometry: GripperGeometry, mu: float) -> bool:
+    """Whether both jaws meet the observed outline within the friction cone of coefficient
+    ``mu`` (``contact_slopes``); True when the slab holds too few points to tell."""
+    slopes = contact_slopes(points, position, orientation, geometry)
+    return slopes is None or max(slopes) <= mu
+
+
 def gripper_blocked(client: int, gripper: Gripper, poses: Sequence[tuple[np.ndarray, np.ndarray]],
                     opening_m: float, allowed: Sequence[set[int]]) -> int | None:
     """Index of the first pose (position metres, quaternion [x, y, z, w]) at which the gripper,

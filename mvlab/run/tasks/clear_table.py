@@ -177,7 +177,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     categories = sorted({c for c, _, _ in dataset.labels()}) if synthetic else None
     pipeline = pipeline_of(cfg)
     options = {key: None if t[key] is None else float(t[key])
-               for key in ("max_back_off_m", "centre_sigma_m", "upright_deg")}
+               for key in ("max_back_off_m", "centre_sigma_m", "upright_deg", "contact_mu")}
     method = grasp_method(cfg, str(t.method), setup=viewpoint_setup(t.grasp_views.value),
                           centre_jaws=bool(t.centre_jaws), **options)
     geometry = gripper_geometry(cfg)
