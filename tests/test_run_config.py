@@ -114,6 +114,8 @@ def test_a_source_the_task_does_not_read_is_a_settings_error(overrides, message)
     ("grasp_eval", "sim.gripper.stroke_m=-0.1", "sim.gripper.stroke_m=-0.1: must be > 0"),
     ("grasp_eval", "sim.physics.lateral_friction=-1",
      "sim.physics.lateral_friction=-1.0: must be >= 0"),
+    ("grasp_eval", "task.contact_mu=-0.5", "task.contact_mu=-0.5: must be null (off) or >= 0"),
+    ("clear_table", "task.upright_deg=-1", "task.upright_deg=-1.0: must be null (off) or >= 0"),
 ])
 def test_a_training_or_simulation_setting_that_cannot_work_is_a_settings_error(task, override,
                                                                                message):

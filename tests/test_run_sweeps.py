@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -16,6 +17,7 @@ from mvlab.run.app import CONF_DIR
 from mvlab.run.config import register_configs
 from mvlab.run.ray_cluster import local_ray_cluster
 from mvlab.run.resume import config_digest, finished_summary
+from mvlab.run.slurm_cluster import local_slurm_cluster, missing_programs
 
 # the cheapest recognition job: 3 categories x 2 instances x 3 views, GOOD descriptor on the
 # orthographic views, 1 experiment
@@ -78,6 +80,32 @@ def test_submitit_local_sweep(workdir, reference):
     assert len(jobs) == 2 and all(list(p.glob("*_result.pkl")) for p in jobs)
     assert summaries(sweep, 2) == summaries(reference, 2)
     pd.testing.assert_frame_equal(table(sweep), table(reference).iloc[:2])
+
+
+@pytest.mark.skipif(bool(missing_programs()),
+                    reason=f"Slurm not installed ({', '.join(missing_programs())} missing; "
+                           "Debian: apt-get install slurmctld slurmd slurm-client munge)")
+def test_submitit_slurm_sweep_on_a_local_cluster(workdir, reference):
+    sweep = workdir / "slurm"
+    with local_slurm_cluster(cpus=2, memory_mb=2048) as env:
+        result = mvlab("-m", *TINY, "seed=0,1", "hydra/launcher=submitit_slurm",
+                       "hydra.launcher.partition=debug", "hydra.launcher.cpus_per_task=1",
+                       "hydra.launcher.mem_gb=1", "hydra.launcher.timeout_min=5",
+                       f"hydra.sweep.dir={sweep}", cwd=workdir, env=env)
+        assert result.returncode == 0, result.stderr
+        # both jobs were tasks of one Slurm array (sbatch's job id, then _<task>)
+        tasks = sorted(p.name for p in (sweep / ".submitit").iterdir()
+                       if re.fullmatch(r"\d+_\d+", p.name))
+        assert len(tasks) == 2 and tasks[0].endswith("_0") and tasks[1].endswith("_1")
+        assert all(list((sweep / ".submitit" / t).glob("*_result.pkl")) for t in tasks)
+        # too much memory for the node: sbatch refuses it, and the sweep fails naming it
+        refused = mvlab("-m", *TINY, "seed=0", "hydra/launcher=submitit_slurm",
+                        "hydra.launcher.mem_gb=64", f"hydra.sweep.dir={workdir / 'slurm-big'}",
+                        cwd=workdir, env=env)
+    assert summaries(sweep, 2) == summaries(reference, 2)
+    pd.testing.assert_frame_equal(table(sweep), table(reference).iloc[:2])
+    assert refused.returncode != 0
+    assert "sbatch" in refused.stderr and "memory" in refused.stderr.lower()
 
 
 def test_killed_sweep_resumes_to_the_uninterrupted_table(workdir, reference):

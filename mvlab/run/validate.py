@@ -238,6 +238,14 @@ def check_sim(cfg: DictConfig) -> None:
     at_least(cfg, "sim.physics.lateral_friction", 0)
 
 
+def check_network_grasping(cfg: DictConfig) -> None:
+    """The network grasp methods' optional limits (``mvlab.episodes.picking``): null or >= 0."""
+    for key in ("max_back_off_m", "centre_sigma_m", "upright_deg", "contact_mu"):
+        value = value_of(cfg, f"task.{key}")
+        if value is not None and not value >= 0:
+            raise SettingsError(f"task.{key}", value, "must be null (off) or >= 0")
+
+
 def check_make_dataset(cfg: DictConfig) -> None:
     if cfg.dataset.name != "synthetic":
         raise SettingsError("dataset", cfg.dataset.name, "task=make_dataset renders "
@@ -250,5 +258,7 @@ TASK_CHECKS: dict[str, Callable[[DictConfig], None]] = {
     "offline_cv": check_offline_cv,
     "make_dataset": check_make_dataset,
     "scene_capture": check_scene_capture,
+    "grasp_eval": check_network_grasping,
+    "clear_table": check_network_grasping,
 }
 """Checks of the tasks shipped here; a task module may add its own ``validate(cfg)``."""
