@@ -127,6 +127,8 @@ PAPER := $(CURDIR)/recordings/paper
 SWEEP = $(BIN)/mvlab -m hydra/launcher=$(LAUNCHER) $(LAUNCH_ARGS) resume=true \
 	cache_dir=$(CURDIR)/recordings/cache grasp_checkpoint=$(CURDIR)/mvlab/models/weights/grasp_net.pt
 TUNED := views=sphere modality=rgb modality.sharpen=6 task.alpha=1e-12
+PAPER_GRASP := task=grasp_eval task.progress=false torch_threads=1 \
+	task.object_root=$(abspath $(CURDIR)/../shared/ycb)
 paper: $(STAMP)
 	$(SWEEP) task=open_ended $(SETUPS) hydra.sweep.dir=$(PAPER)/recognition/learned
 	$(SWEEP) task=open_ended views=sphere modality=rgb \
@@ -153,9 +155,12 @@ paper: $(STAMP)
 		hydra.sweep.dir=$(PAPER)/recognition/offline-depth-alpha
 	$(SWEEP) task=offline_cv $(TUNED) modality.rgb_encoder=$(STACK3) \
 		hydra.sweep.dir=$(PAPER)/recognition/offline-stack3
-	$(SWEEP) task=grasp_eval task.method=ours,ours_topdown,ours_random,ours_steepest,antipodal,antipodal_3d,scene_topdown \
-		task.scenario=isolated,pile,packed,clutter task.progress=false \
-		task.object_root=$(abspath $(CURDIR)/../shared/ycb) hydra.sweep.dir=$(PAPER)/grasp
+	$(SWEEP) $(PAPER_GRASP) task.method=$(GRASP_METHODS) task.scenario=isolated,pile,packed,clutter \
+		hydra.sweep.dir=$(PAPER)/grasp/table
+	$(SWEEP) $(PAPER_GRASP) task.method=$(GRASP_METHODS) task.scenario=isolated seed=1 \
+		hydra.sweep.dir=$(PAPER)/grasp/isolated-seed1
+	$(SWEEP) $(PAPER_GRASP) task.object_set=library_heldout task.rounds=1 \
+		task.method=ours,ours_steepest,antipodal seed=0,1 hydra.sweep.dir=$(PAPER)/grasp/library-heldout
 	$(BIN)/python -m analysis.open_ended_table $(PAPER)/recognition -o $(PAPER)/open_ended.md
 	$(BIN)/python -m analysis.offline_table $(PAPER)/recognition -o $(PAPER)/offline.md
 	$(BIN)/python -m analysis.grasp_table $(PAPER)/grasp -o $(PAPER)/grasp.md
