@@ -1,5 +1,6 @@
 """The runner's typed config: bad overrides fail before anything runs, naming the problem."""
 
+import shlex
 import subprocess
 import sys
 
@@ -131,3 +132,41 @@ def test_a_null_ema_decay_is_allowed():
 
     check_settings(_compose("task=train_grasp", "task.ema_decay=null"))
 
+
+
+def _sweep_jobs(command: list[str]) -> list[list[str]]:
+    """One override list per value of each comma-separated sweep override of an ``mvlab -m``
+    command (the others at their first value), Hydra's own keys left out."""
+    overrides = [a for a in command[1:] if a != "-m" and not a.startswith("hydra")]
+    swept = {i: a.split("=", 1)[1].split(",") for i, a in enumerate(overrides)
+             if "," in a and "[" not in a}
+    first = [a.split("=", 1)[0] + "=" + swept[i][0] if i in swept else a
+             for i, a in enumerate(overrides)]
+    jobs = [first]
+    for i, values in swept.items():
+        key = overrides[i].split("=", 1)[0]
+        jobs += [first[:i] + [f"{key}={v}"] + first[i + 1:] for v in values[1:]]
+    return jobs
+
+
+def test_every_sweep_of_make_paper_composes_and_passes_the_settings_checks(tmp_path):
+    from pathlib import Path
+
+    from mvlab.run.validate import check_settings
+
+    root = Path(__file__).resolve().parents[1]
+    dry = subprocess.run(["make", "-n", "paper"], cwd=root, capture_output=True, text=True,
+                         check=True).stdout.replace("\\\n", " ")
+    commands = [shlex.split(line) for line in dry.splitlines()
+                if line.split() and line.split()[0].endswith("/mvlab")]
+    assert len(commands) >= 15  # the recognition grid's sweeps and the grasp grid's three
+    tasks = set()
+    for command in commands:
+        for job in _sweep_jobs(command):
+            # the YCB directory sits beside the checkout, which a clean clone may lack
+            job = [f"task.object_root={tmp_path}" if a.startswith("task.object_root=") else a
+                   for a in job]
+            cfg = _compose(*job)
+            check_settings(cfg)
+            tasks.add(cfg.task.name)
+    assert tasks == {"open_ended", "offline_cv", "grasp_eval"}
