@@ -3,6 +3,8 @@ check (``contacts_antipodal``), with real pybullet grasps on boxes."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pybullet as p
 import pytest
@@ -107,3 +109,32 @@ def test_contact_slopes_follow_a_cylinder_outline_off_its_axis():
     assert max(through) < 0.1
     assert min(aside) > 0.5
     assert contact_slopes(cloud, np.array([0.0, 0.2, 0.1]), TOP_DOWN, geometry) is None
+
+
+def test_network_grasps_outside_the_friction_cone_wait_for_a_later_pass():
+    # on a 6 x 10 cm box: square across its short side (pass 0), across a corner (pass 1),
+    # square but backed off by more than the limit (pass 2); without the check every grasp
+    # within the limit is in pass 0
+    from mvlab.episodes.picking import LiftedGrasp, make_method
+    from mvlab.grasp.checkpoint import load_checkpoint
+    from mvlab.grasp.representation import Grasp2D, Grasp6D
+
+    weights = Path(__file__).resolve().parents[1] / "mvlab" / "models" / "weights"
+    net, _, _ = load_checkpoint(weights / "grasp_net.pt")
+    gripper = Gripper(p.connect(p.DIRECT), GripperGeometry())
+    cloud = _box_cloud((-0.03, -0.05, 0.0), (0.03, 0.05, 0.06))
+    corner_turn = np.array(p.getQuaternionFromEuler([np.pi, 0.0, -np.pi / 4]))
+    corner = np.array([0.03, 0.05, 0.06]) - 0.02 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+
+    def lifted(position, orientation, back_off):
+        return LiftedGrasp(Grasp2D(32.0, 32.0, 0.0, 10.0, 0.5), np.asarray(position),
+                           Grasp6D(np.asarray(position), orientation, 0.06, 0.5), back_off)
+
+    square = lifted([0.0, 0.0, 0.06], TOP_DOWN, 0.0)
+    across = lifted(corner, corner_turn, 0.0)
+    backed = lifted([0.0, 0.0, 0.06], TOP_DOWN, 0.05)
+    checked = make_method("ours", net=net, contact_mu=0.5, max_back_off_m=0.02)
+    assert [checked.pass_of(g, cloud, gripper) for g in (square, across, backed)] == [0, 1, 2]
+    unchecked = make_method("ours", net=net, contact_mu=None, max_back_off_m=0.02)
+    assert [unchecked.pass_of(g, cloud, gripper) for g in (square, across, backed)] == [0, 0, 2]
+    p.disconnect(gripper.client)

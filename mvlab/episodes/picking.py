@@ -20,7 +20,8 @@ Methods (``make_method``):
   of straight down turned to approach straight down) until one is feasible
   (``mvlab.sim.feasibility``: observed points between the fingers, the open gripper free); the
   next view only when none is. Grasps the table pushes back by more than ``max_back_off_m``
-  wait until every view's others were tried.
+  wait until every view's others were tried, and within each of those two groups grasps whose
+  jaws meet the observed outline outside the friction cone (``contact_mu``) wait likewise.
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
 * ``ours_random``: the same on the setup's views in a random order (a random feasible view).
 * ``ours_steepest``: the same on the setup's views in order of the steepest approach (most
@@ -208,11 +209,13 @@ class NetworkGraspMethod:
     the network places a grasp's pixel anywhere on the object, and the symmetric fingers then
     push the object sideways while closing (README "Grasp evaluation" has the measurements).
 
-    contact_mu: a grasp is skipped where either jaw meets the observed outline (seen along the
-    approach) turned from square to the closing axis by more than a friction cone of this
-    coefficient allows (``mvlab.sim.feasibility.contacts_antipodal``; None: no check). The
-    network's quality does not know the friction cone: on a YCB cracker box lying flat, wider
-    than the stroke, it grasps across a corner, and the box slides out.
+    contact_mu: a grasp whose jaws meet the observed outline (seen along the approach) turned
+    from square to the closing axis by more than a friction cone of this coefficient allows
+    (``mvlab.sim.feasibility.contacts_antipodal``) is tried only after every view's grasps
+    that pass (None: no check). The network's quality does not know the friction cone: on
+    boxes it ranks grasps across a corner high, and the box slides out; turned away outright,
+    such grasps left the single-view methods (ours_topdown, scene_topdown) with no grasp at
+    all in most rounds, while closing on a box at a slant often turns it square.
     """
 
     name: str
@@ -244,29 +247,34 @@ class NetworkGraspMethod:
             -0.5 * (d / self.centre_sigma_m) ** 2)
         return [candidates[i] for i in np.argsort(-score, kind="stable")]
 
+    def pass_of(self, c: LiftedGrasp, cloud: np.ndarray, gripper: Gripper) -> int:
+        """Which pass tries a lifted grasp: 0 within ``max_back_off_m`` with its contacts in the
+        friction cone (``contact_mu``), 1 within but not, 2 beyond with, 3 beyond without."""
+        beyond = self.max_back_off_m is not None and c.back_off_m > self.max_back_off_m
+        square = self.contact_mu is None or contacts_antipodal(
+            cloud, c.position, c.grasp.quaternion, gripper.geometry, self.contact_mu)
+        return 2 * beyond + (not square)
+
     def first_feasible(self, world: World, gripper: Gripper, body: int, batch: ViewBatch,
                        order: list[int], cloud: np.ndarray, keep: np.ndarray | None = None
                        ) -> tuple[int, FeasibleGrasp] | None:
         """The first feasible grasp over the views ``order`` (indices into ``batch``), each
-        view's grasps in order of quality (with the centre prior): grasps within
-        ``max_back_off_m`` over every view first, then the others; as (view index, grasp) or
-        None. Each view is lifted once."""
-        lifted: dict[int, tuple[list[LiftedGrasp], np.ndarray]] = {}
-        limit = np.inf if self.max_back_off_m is None else self.max_back_off_m
-        for within in (True, False) if np.isfinite(limit) else (True,):
+        view's grasps in order of quality (with the centre prior), in four passes over every
+        view (``pass_of``): grasps within ``max_back_off_m`` whose contacts lie in the friction
+        cone first, then those within whose contacts do not, then the same beyond the back-off
+        limit; as (view index, grasp) or None. Each view is lifted once."""
+        lifted: dict[int, tuple[list[tuple[LiftedGrasp, int]], np.ndarray]] = {}
+        for attempt_pass in range(4):
             for index in order:
                 if index not in lifted:
                     grasps, quality = lift_view_grasps(self.net, self.decode, self.execution,
                                                        world, gripper, batch, index, cloud, keep,
                                                        self.upright_deg, self.centre_jaws)
-                    lifted[index] = self.prior_order(grasps, cloud), quality
+                    lifted[index] = ([(c, self.pass_of(c, cloud, gripper))
+                                      for c in self.prior_order(grasps, cloud)], quality)
                 candidates, quality = lifted[index]
-                for c in candidates:
-                    if (c.back_off_m <= limit) != within:
-                        continue
-                    if self.contact_mu is not None and not contacts_antipodal(
-                            cloud, c.position, c.grasp.quaternion, gripper.geometry,
-                            self.contact_mu):
+                for c, tried_in in candidates:
+                    if tried_in != attempt_pass:
                         continue
                     if placement_check(world.client, gripper, c.position, c.grasp.quaternion,
                                        c.grasp.width, body, self.execution, self.max_approach_up,
