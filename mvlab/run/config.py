@@ -382,7 +382,7 @@ class ClearTableTask:
     name order); teach_views: views of other instances the user teaches each category with;
     ask_below: the robot asks when its confidence (posterior margin of the top two categories,
     [0, 1]) is below it; method: the grasp method (``mvlab.episodes.picking``; default
-    ours_steepest, which cleared 467 of 500 objects over seeds 0-9 in session 12, README
+    ours_steepest, which cleared 464 of 500 objects over seeds 0-9 in session 12, README
     "Clear the table"); grasp_views: its viewpoint setup (default sphere: the views the shipped
     network was trained on; orthographic: the paper's; recognition uses ``views``);
     max_back_off_m, centre_sigma_m, upright_deg, centre_jaws, contact_mu: the network methods'
