@@ -9,6 +9,11 @@ The approach is the gripper's +Z axis; it comes from below the table when its wo
 is above ``max_approach_up`` (0: any rising approach). The collision check teleports the gripper
 and runs pybullet's collision detection without stepping, so the world is left as it was; the
 gripper is parked afterwards.
+
+Also the geometry of a grasp on the observed cloud that the network methods use to size and
+order their grasps: the opening the points between the fingers need (``clearing_width``), the
+jaws centred on them (``centred_jaws``) and whether the jaws meet their outline inside a
+friction cone (``contacts_antipodal``).
 """
 
 from __future__ import annotations
