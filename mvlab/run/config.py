@@ -345,7 +345,7 @@ class GraspEvalTask:
     their view has them); centre_jaws: network grasps centred on the observed cloud along their
     closing axis before their opening is sized (mvlab/episodes/picking.py); contact_mu: network
     grasps whose jaws meet the observed outline outside a friction cone of this coefficient are
-    skipped (null: no check; mvlab/episodes/picking.py); record_frames: log
+    tried after the others (null: no check; mvlab/episodes/picking.py); record_frames: log
     the camera frame and object clouds at every decision.
     """
 
