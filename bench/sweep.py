@@ -2,9 +2,13 @@
 
 Each job renders its own small synthetic dataset (``dataset.seed`` = job number, so no two jobs
 share a cache entry), describes it with the GOOD descriptor and runs the open-ended protocol;
-every launcher starts from an empty cache of its own, so all do the same work. The Ray cluster
-is started on 127.0.0.1 and has run one trivial task per CPU before its sweep is timed (a warm
-cluster: its raylet, agents and worker pool are up; its start is reported apart).
+every sweep starts from an empty cache of its own, so all do the same work. The Ray cluster
+is started on 127.0.0.1 and has run one trivial task per CPU before the first sweep is timed (a
+warm cluster: its raylet, agents and worker pool are up; its start is reported apart). The
+launchers take turns for ``--repeats`` rounds (drifts in a shared machine's speed then hit all
+alike), and each launcher's round of median wall time is reported, every round's wall beside
+it. Each Ray round starts a cluster of its own (no idle Ray processes beside the other
+launchers' sweeps).
 
 wall_s is the whole ``mvlab -m`` command; job_s each job's time inside its worker (from its
 ``.hydra/`` files, written as the job starts, to its ``summary.json``); overhead_per_job_s =
@@ -71,6 +75,13 @@ def with_overhead(row: dict, workers: int, jobs: int, serial_wall: float) -> dic
     return row
 
 
+def median_row(runs: list[dict]) -> dict:
+    """The run of median wall time (the lower middle one of an even count), with every run's
+    wall time beside it."""
+    ordered = sorted(runs, key=lambda r: r["wall_s"])
+    return {**ordered[(len(ordered) - 1) // 2], "walls_s": [r["wall_s"] for r in runs]}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--jobs", type=int, default=8)
@@ -79,41 +90,50 @@ def main() -> None:
                         help="categories of each job's dataset: sets a job's length (rendering "
                              "dominates; 18: about 8 s of work, 6: about 3 s, against about 3 s "
                              "of a process's start-up and 1 s of a job's in a worker)")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="rounds of serial, joblib, Ray in turn; each launcher's run of "
+                             "median wall time is reported")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
 
     job = [*JOB, f"dataset.categories={args.categories}"]
     load_before = os.getloadavg()
+    runs: dict[str, list[dict]] = {"serial": [], "joblib": [], "ray": []}
     with tempfile.TemporaryDirectory(prefix="mvlab-bench-sweep-") as tmp:
         work = Path(tmp)
-        rows = {"serial": sweep("serial", args.jobs, work, [], job)}
-        rows["joblib"] = sweep("joblib", args.jobs, work, [
-            "hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.workers}"], job)
-        start = time.perf_counter()
-        with local_ray_cluster(cwd=work, num_cpus=args.workers) as env:
-            cluster_start_s = time.perf_counter() - start
-            rows["ray"] = sweep("ray", args.jobs, work, [
-                "hydra/launcher=ray", f"hydra.launcher.ray.init.address={env['RAY_ADDRESS']}"],
-                job, env=env)
-        rows["ray"]["cluster_start_s"] = cluster_start_s
+        cluster_start_s = []
+        for r in range(args.repeats):
+            runs["serial"].append(sweep(f"serial-{r}", args.jobs, work, [], job))
+            runs["joblib"].append(sweep(f"joblib-{r}", args.jobs, work, [
+                "hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.workers}"], job))
+            start = time.perf_counter()
+            with local_ray_cluster(cwd=work, num_cpus=args.workers) as env:
+                cluster_start_s.append(time.perf_counter() - start)
+                runs["ray"].append(sweep(f"ray-{r}", args.jobs, work, [
+                    "hydra/launcher=ray",
+                    f"hydra.launcher.ray.init.address={env['RAY_ADDRESS']}"], job, env=env))
+    rows = {name: median_row(r) for name, r in runs.items()}
+    rows["ray"]["cluster_start_s"] = sum(cluster_start_s) / len(cluster_start_s)
     serial_wall = rows["serial"]["wall_s"]
     for name, row in rows.items():
         with_overhead(row, 1 if name == "serial" else args.workers, args.jobs, serial_wall)
 
-    print(f"{args.jobs} jobs ({os.cpu_count()} CPUs, load {load_before[0]:.1f} -> "
-          f"{os.getloadavg()[0]:.1f})")
+    print(f"{args.jobs} jobs, {args.repeats} rounds ({os.cpu_count()} CPUs, load "
+          f"{load_before[0]:.1f} -> {os.getloadavg()[0]:.1f}); the median round of each:")
     print(f"{'launcher':8} {'workers':>7} {'wall s':>7} {'job s':>6} {'speedup':>7} "
-          f"{'overhead s/job':>14} {'dispatch s/job':>14}")
+          f"{'overhead s/job':>14} {'dispatch s/job':>14}  every round's wall s")
     for name, row in rows.items():
         print(f"{name:8} {row['workers']:7d} {row['wall_s']:7.1f} {row['job_s_mean']:6.2f} "
               f"{row['speedup']:7.2f} {row['overhead_per_job_s']:14.2f} "
-              f"{row['dispatch_overhead_per_job_s']:14.2f}")
-    print(f"ray cluster start (not in its wall time): {rows['ray']['cluster_start_s']:.1f} s")
+              f"{row['dispatch_overhead_per_job_s']:14.2f}  "
+              + " ".join(f"{w:.1f}" for w in row["walls_s"]))
+    print(f"ray cluster start (before its sweep, mean): {rows['ray']['cluster_start_s']:.1f} s")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
-            "jobs": args.jobs, "cpus": os.cpu_count(), "load_before": load_before,
-            "load_after": os.getloadavg(), "job": job, **rows}, indent=2))
+            "jobs": args.jobs, "repeats": args.repeats, "cpus": os.cpu_count(),
+            "load_before": load_before, "load_after": os.getloadavg(), "job": job, **rows},
+            indent=2))
 
 
 if __name__ == "__main__":

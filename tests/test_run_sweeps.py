@@ -64,6 +64,12 @@ def test_ray_sweep_on_a_local_cluster(workdir, reference):
         result = mvlab("-m", *TINY, "seed=0,1", "hydra/launcher=ray",
                        f"hydra.launcher.ray.init.address={env['RAY_ADDRESS']}",
                        "hydra.sweep.dir=ray", cwd=workdir, env=env)
+        # its task workers run at the normal priority (the raylet's default is niceness 15)
+        niceness = subprocess.run(
+            [sys.executable, "-c", "import os, ray; ray.init(log_to_driver=False); "
+             "print(ray.get(ray.remote(num_cpus=1)(lambda: os.nice(0)).remote()))"],
+            cwd=workdir, env={**os.environ, **env}, capture_output=True, text=True)
+    assert niceness.stdout.split()[-1] == str(os.nice(0)), niceness.stderr
     assert result.returncode == 0, result.stderr
     assert "Connected to Ray cluster" in result.stderr + result.stdout
     sweep = workdir / "ray"  # relative to the directory both the head and the driver run in

@@ -1,9 +1,10 @@
 """A one-machine Ray cluster on the loopback address, to run ``hydra/launcher=ray`` sweeps on.
 
 ``ray start --head --block`` in a process group of its own, bound to 127.0.0.1 (Ray otherwise
-binds the machine's network address), with a fresh authentication token and usage statistics
-off. Stopping it ends that process group only: ``ray stop`` would end every Ray process of the
-user on the machine, other people's clusters included.
+binds the machine's network address), with a fresh authentication token, usage statistics off
+and task workers at the normal priority (:data:`HEAD_ENV`). Stopping it ends that process group
+only: ``ray stop`` would end every Ray process of the user on the machine, other people's
+clusters included.
 """
 
 from __future__ import annotations
@@ -23,6 +24,10 @@ from pathlib import Path
 # Ray's switch for a single-node, loopback-only cluster (named for the platforms where it is
 # the default), and no usage report sent anywhere
 LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
+# The raylet starts task workers at niceness 15 by default (to keep itself responsive), so on a
+# machine with anything else running they get a sliver of a core: the jobs are this cluster's
+# work, run them at the normal priority (bench/sweep.py: 1.49x -> 1.77x with 2 workers)
+HEAD_ENV = {"RAY_worker_niceness": "0"}
 
 
 def free_port() -> int:
@@ -66,7 +71,7 @@ def _cluster(cwd: Path, temp_dir: Path, num_cpus: int,
     command = [str(ray_cli), "start", "--head", "--block", f"--port={port}",
                f"--num-cpus={num_cpus}", "--num-gpus=0", "--include-dashboard=false",
                "--disable-usage-stats", f"--temp-dir={temp_dir}"]
-    full_env = {**os.environ, **env}
+    full_env = {**os.environ, **env, **HEAD_ENV}
     full_env.pop("RAY_ADDRESS")  # the head must start a cluster, not join one
     with open(log_path, "wb") as log:
         head = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=full_env,
