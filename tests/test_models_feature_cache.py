@@ -99,6 +99,43 @@ def test_pack_computes_only_missing_rows(tmp_path, rng):
     assert (cache.hits, cache.misses) == (2 + 8 + 10, 10)
 
 
+class Interrupted(Exception):
+    """Stands for a job stopped in the middle of encoding a data set."""
+
+
+def test_a_stopped_pack_computation_keeps_its_parts(tmp_path, rng):
+    table = rng.random((23, 4)).astype(np.float32)
+    keys = [f"obj-{i}" for i in range(23)]
+    computed: list[int] = []
+
+    def rows(stop_after=None):
+        def fn(positions):
+            for n, p in enumerate(positions):
+                if n == stop_after:
+                    raise Interrupted
+                computed.append(p)
+                yield table[p][None]
+        return fn
+
+    cache = FeatureCache(tmp_path, part_rows=5)
+    with pytest.raises(Interrupted):
+        cache.get_or_compute_many(SETTINGS, "toy", keys, rows(stop_after=12))
+    directory = cache.directory(SETTINGS)
+    assert not (directory / "pack-toy.npz").exists()
+    assert len(list(directory.glob("pack-toy.part-*.npz"))) == 2  # rows 0-4 and 5-9
+    computed.clear()
+    again = FeatureCache(tmp_path, part_rows=5)
+    np.testing.assert_array_equal(again.get_or_compute_many(SETTINGS, "toy", keys, rows()), table)
+    assert computed == list(range(10, 23))  # the parts' rows were not computed again
+    assert (again.hits, again.misses) == (10, 13)
+    assert not list(directory.glob("pack-toy.part-*.npz"))  # folded into the pack
+    computed.clear()
+    np.testing.assert_array_equal(
+        FeatureCache(tmp_path).get_or_compute_many(SETTINGS, "toy", keys[::-1], rows()),
+        table[::-1])
+    assert computed == []
+
+
 def test_corrupt_pack_is_recomputed(tmp_path):
     cache = FeatureCache(tmp_path)
     fn_calls = []
@@ -115,5 +152,5 @@ def test_corrupt_pack_is_recomputed(tmp_path):
     assert out.shape == (2, 2) and fn_calls == [[0, 1], [0, 1]]
     with pytest.raises(ValueError, match="pack name"):
         cache.get_or_compute_many(SETTINGS, "../escape", ["a"], fn)
-    with pytest.raises(ValueError, match=r"must return \(1, d\)"):
+    with pytest.raises(ValueError, match=r"must give \(1, d\) rows"):
         cache.get_or_compute_many(SETTINGS, "toy", ["c"], lambda p: np.ones(2))

@@ -7,6 +7,8 @@ encoders the cache holds raw per-view outputs and ``Representations`` builds row
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 
 from mvlab.models.feature_cache import FeatureCache
@@ -120,17 +122,16 @@ def _view_features(source, pipeline, role, encoder, cache, progress) -> np.ndarr
 
 
 def _cached_rows(source, view_ids, key, cache, progress, desc, compute_one) -> np.ndarray:
-    def compute(positions: list[int]) -> np.ndarray:
+    def compute(positions: list[int]) -> Iterator[np.ndarray]:
+        """Rows of the views at ``positions``, one (1, d) block each, as they are computed."""
         wanted = set(positions)
-        rows = []
         bar = progress_bar(total=len(positions), desc=desc, unit="view", enabled=progress)
         for i, view in enumerate(source):
             if i in wanted:
-                rows.append(compute_one(view))
+                yield compute_one(view)[None]
                 bar.update()
         bar.close()
-        return np.stack(rows)
 
     if cache is None:
-        return compute(list(range(len(view_ids))))
+        return np.concatenate(list(compute(list(range(len(view_ids))))))
     return cache.get_or_compute_many(key, f"ds-{source.key}", view_ids, compute)

@@ -5,7 +5,11 @@ which settings), holding
 
 * ``<item digest>.npy``: one object's features, keyed by a hash of its view data;
 * ``pack-<name>.npz``: a consolidated ``keys`` (N,) str array + ``features`` (N, d) matrix for
-  a whole data set, the fast path for thousands of objects (one file read per experiment).
+  a whole data set, the fast path for thousands of objects (one file read per experiment);
+* ``pack-<name>.part-<uuid>.npz``: rows of that pack computed since it was last written, one
+  file per ``part_rows`` rows as they come, so a job stopped in the middle of encoding a data
+  set (hours for some encoders) keeps what it computed; the next computation reads them as
+  part of the pack and folds them in when it writes the pack.
 
 Digests are SHA-256 truncated to 128 bits (hardware-accelerated: about twice blake2b's speed
 here). Nothing is pickled (``allow_pickle=False``). Every write goes to a unique temporary file
@@ -67,11 +71,15 @@ def _atomic_write(path: Path, write: Callable[[Any], None]) -> None:
 class FeatureCache:
     """Features on disk under ``root``, keyed by encoder settings and view content.
 
-    ``hits`` and ``misses`` count objects served from disk and computed.
+    ``hits`` and ``misses`` count objects served from disk and computed; ``part_rows``: rows
+    of a pack computation kept on disk at a time (a part file) before the pack is written.
     """
 
-    def __init__(self, root: str | Path) -> None:
+    def __init__(self, root: str | Path, part_rows: int = 512) -> None:
+        if part_rows < 1:
+            raise ValueError(f"part_rows must be >= 1, got {part_rows}")
         self.root = Path(root)
+        self.part_rows = part_rows
         self.hits = 0
         self.misses = 0
 
@@ -119,7 +127,9 @@ class FeatureCache:
 
         ``item_keys`` are per-object identities (e.g. :func:`views_digest`, or a data set item id
         when the data set itself is content-addressed). Missing rows are computed in one call
-        ``fn(positions)`` -> (M, d), with positions into ``item_keys``, and merged into the pack.
+        ``fn(positions)``, with positions into ``item_keys``, returning the (M, d) rows or
+        yielding them in that order as (m, d) blocks; yielded rows are saved as part files every
+        ``part_rows`` rows, and the pack is written with all of them at the end.
         """
         if not _PACK_NAME.match(pack):
             raise ValueError(f"feature cache pack name {pack!r} must match {_PACK_NAME.pattern}")
@@ -137,22 +147,63 @@ class FeatureCache:
         return features if in_order else features[rows]
 
     def _lookup(self, path: Path, item_keys: list[str]) -> tuple[np.ndarray, ...]:
-        """The pack on disk (keys, features), each item's row in it (-1: none), the missing."""
-        keys, features = self._read_pack(path)
+        """The pack on disk with its part files (keys, features), each item's row in it (-1:
+        none), the missing."""
+        keys, features = self._read_with_parts(path)
         index = {k: i for i, k in enumerate(keys.tolist())}
         rows = np.array([index.get(k, -1) for k in item_keys], dtype=np.int64)
         return keys, features, rows, np.flatnonzero(rows < 0)
 
+    def _read_with_parts(self, path: Path) -> tuple[np.ndarray, np.ndarray]:
+        """The pack's rows followed by its part files' rows not already in it."""
+        keys, features = self._read_pack(path)
+        for part in self._parts(path):
+            part_keys, part_features = self._read_pack(part)
+            if not part_keys.size:
+                continue
+            if keys.size and part_features.shape[1] != features.shape[1]:
+                warnings.warn(f"feature cache part {part} does not match its pack's width; "
+                              "recomputing its rows", CorruptCacheWarning, stacklevel=4)
+                continue
+            if not keys.size:
+                keys, features = part_keys, part_features
+                continue
+            fresh = ~np.isin(part_keys, keys)
+            keys = np.concatenate([keys, part_keys[fresh]])
+            features = np.concatenate([features, part_features[fresh].astype(features.dtype)])
+        return keys, features
+
+    @staticmethod
+    def _parts(path: Path) -> list[Path]:
+        """The part files of pack ``path``, oldest first."""
+        return sorted(path.parent.glob(f"{path.stem}.part-*.npz"), key=lambda p: p.stat().st_mtime)
+
     def _compute_rows(self, path: Path, item_keys: list[str], fn: Callable, features: np.ndarray,
                       rows: np.ndarray, missing: np.ndarray) -> np.ndarray:
-        """``fn`` on the missing rows, merged into the pack; the (N, d) features of every item."""
+        """``fn`` on the missing rows, saved as part files as they come, then merged into the
+        pack; the (N, d) features of every item."""
         self.hits += len(item_keys) - missing.size
-        computed = _checked(np.asarray(fn(missing.tolist())), f"features computed for {path}")
-        if computed.ndim != 2 or computed.shape[0] != missing.size:
-            raise ValueError(
-                f"feature function for pack {path} must return ({missing.size}, d), "
-                f"got {computed.shape}"
-            )
+        what = f"features computed for {path}"
+        result = fn(missing.tolist())
+        blocks = [result] if isinstance(result, np.ndarray) else result
+        done: list[np.ndarray] = []
+        unsaved: list[np.ndarray] = []
+        count = saved = 0
+        for block in blocks:
+            block = _checked(np.asarray(block), what)
+            if block.ndim != 2 or count + block.shape[0] > missing.size:
+                raise ValueError(f"feature function for pack {path} must give ({missing.size}, "
+                                 f"d) rows, got a block of {block.shape} after {count} rows")
+            done.append(block)
+            unsaved.append(block)
+            count += block.shape[0]
+            if count - saved >= self.part_rows and count < missing.size:
+                self._write_part(path, [item_keys[i] for i in missing[saved:count]], unsaved)
+                unsaved, saved = [], count
+        if count != missing.size:
+            raise ValueError(f"feature function for pack {path} must give ({missing.size}, d) "
+                             f"rows, gave {count}")
+        computed = np.concatenate(done) if len(done) > 1 else done[0]
         if missing.size < len(item_keys) and features.shape[1] != computed.shape[1]:
             raise ValueError(
                 f"pack {path} holds {features.shape[1]}-d features, "
@@ -166,6 +217,11 @@ class FeatureCache:
             result[present] = features[rows[present]]
         result[missing] = computed
         return result
+
+    def _write_part(self, path: Path, keys: list[str], blocks: list[np.ndarray]) -> None:
+        part = path.with_name(f"{path.stem}.part-{uuid.uuid4().hex}.npz")
+        rows, names = np.concatenate(blocks), np.array(keys).astype(str)
+        _atomic_write(part, lambda f: np.savez(f, keys=names, features=rows, allow_pickle=False))
 
     def _read_entry(self, path: Path, expected_shape: tuple[int, ...] | None) -> np.ndarray | None:
         try:
@@ -203,8 +259,10 @@ class FeatureCache:
         return keys, features
 
     def _merge_pack(self, path: Path, new_keys: list[str], new_features: np.ndarray) -> None:
-        """Append rows to the pack as it is on disk now (another job may have grown it)."""
-        keys, features = self._read_pack(path)
+        """Append rows to the pack and its part files as they are on disk now (another job may
+        have grown them), write it, then remove the part files (every part is written, and the
+        pack merged, under the pack's lock)."""
+        keys, features = self._read_with_parts(path)
         if features.shape[0] and features.shape[1] == new_features.shape[1]:
             known = set(keys.tolist())
             fresh = np.array([k not in known for k in new_keys], dtype=bool)
@@ -213,7 +271,10 @@ class FeatureCache:
         else:
             keys, features = np.array(new_keys), new_features
         keys = keys.astype(str)
+        parts = self._parts(path)
         _atomic_write(path, lambda f: np.savez(f, keys=keys, features=features, allow_pickle=False))
+        for part in parts:
+            part.unlink(missing_ok=True)
 
 
 def _checked(features: np.ndarray, what: str) -> np.ndarray:
