@@ -119,9 +119,12 @@ recognition-table: $(STAMP)
 # The runs of recognition-table and grasp-table as sweeps under recordings/paper, then every
 # README table from those recordings. resume=true: re-running after an interruption runs only
 # the unfinished jobs. Paths are absolute because cluster workers do not share this directory.
+# One torch thread per job where a job gets one core (joblib's 2 workers, Ray's num_cpus=1).
+# The encoder sweep lists Lite2 and the three-network stack first: its first two jobs then
+# encode with different networks at once (a stack's part another job is computing waits for it).
 LAUNCHER ?= joblib
-LAUNCH_ARGS_joblib := hydra.launcher.n_jobs=2
-LAUNCH_ARGS_ray := hydra.launcher.ray.init.address=auto
+LAUNCH_ARGS_joblib := hydra.launcher.n_jobs=2 torch_threads=1
+LAUNCH_ARGS_ray := hydra.launcher.ray.init.address=auto torch_threads=1
 LAUNCH_ARGS ?= $(LAUNCH_ARGS_$(LAUNCHER))
 PAPER := $(CURDIR)/recordings/paper
 SWEEP = $(BIN)/mvlab -m hydra/launcher=$(LAUNCHER) $(LAUNCH_ARGS) resume=true \
@@ -132,7 +135,7 @@ PAPER_GRASP := task=grasp_eval task.progress=false torch_threads=1 \
 paper: $(STAMP)
 	$(SWEEP) task=open_ended $(SETUPS) hydra.sweep.dir=$(PAPER)/recognition/learned
 	$(SWEEP) task=open_ended views=sphere modality=rgb \
-		modality.rgb_encoder=efficientnet_lite2,$(STACK),$(STACK3) \
+		modality.rgb_encoder=efficientnet_lite2,$(STACK3),$(STACK) \
 		hydra.sweep.dir=$(PAPER)/recognition/sphere-encoders
 	$(SWEEP) task=open_ended $(TUNED) modality.rgb_encoder=$(STACK),$(STACK3) \
 		hydra.sweep.dir=$(PAPER)/recognition/sphere-tuned
