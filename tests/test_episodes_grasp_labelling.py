@@ -9,8 +9,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from mvlab.episodes.grasp_labelling import (
+    CHECKS,
     LabellingSettings,
     approach_allowed,
+    check_outcomes,
     draw_scene_kind,
     label_episode,
     nearest_surface_m,
@@ -122,6 +124,20 @@ def test_labelling_on_a_library_mesh_yields_verified_positives(tmp_path):
     unexecuted = [g for g in labels.grasps if g.result is None]
     assert all(g.score >= settings.record_min_score for g in unexecuted)
     assert len(labels.grasps) > len(labels.executed)  # dense: more labels than lift tests
+
+
+def test_lift_tests_by_analytic_verdict(tmp_path):
+    """Candidates failing one analytic check hold less often than valid ones (what each check
+    is worth is measured this way: bench/grasp_labelling.py --by-check)."""
+    objects = resolve_object_set("synthetic", cache_dir=tmp_path, seed=0,
+                                 categories=["water_bottle", "food_box"], instances_per_category=1)
+    outcomes = [o for episode in range(2) for o in check_outcomes(
+        objects, small_settings(pixel_step=2), seed=0, episode=episode, per_check=2)]
+    verdicts = {v for v, _ in outcomes}
+    assert verdicts <= set(CHECKS) and "valid" in verdicts and len(verdicts) > 1
+    valid = [ok for v, ok in outcomes if v == "valid"]
+    failing = [ok for v, ok in outcomes if v != "valid"]
+    assert np.mean(valid) >= 0.75 and np.mean(valid) > np.mean(failing)
 
 
 def write_shard(path: Path, views: dict[str, int],

@@ -24,7 +24,8 @@ fresh simulator, so an episode's labels depend on nothing but those two and the 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -253,6 +254,22 @@ def episode_rng(seed: int, episode: int) -> np.random.Generator:
 def label_episode(objects: Sequence[ObjectSpec], settings: LabellingSettings, seed: int,
                   episode: int) -> EpisodeLabels:
     """Generate episode ``episode`` of a run seeded ``seed`` in a fresh simulator."""
+    views: list[GraspView] = []
+    grasps: list[LabelledGrasp] = []
+    with _episode(objects, settings, seed, episode) as (scene, sim, object_views):
+        for body, (view, batch, index) in object_views:
+            labelled = _label_view(*sim, body, view, batch, index, settings)
+            if labelled:
+                views.append(view)
+                grasps += labelled
+    return EpisodeLabels(episode, scene, tuple(views), tuple(grasps))
+
+
+@contextmanager
+def _episode(objects: Sequence[ObjectSpec], settings: LabellingSettings, seed: int,
+             episode: int) -> Iterator[tuple]:
+    """The scene of an episode in a fresh simulator: (scene, (world, gripper, saved state,
+    the episode's generator), [(object body, (grasp view, batch, index))])."""
     rng = episode_rng(seed, episode)
     with World(settings.world) as world:
         scene = _generate(world, objects, settings, rng)
@@ -260,37 +277,88 @@ def label_episode(objects: Sequence[ObjectSpec], settings: LabellingSettings, se
         clouds = segment_by_mask(frame, list(world.objects))
         gripper = Gripper(world.client, settings.gripper)
         state = p.saveState(physicsClientId=world.client)
-        views: list[GraspView] = []
-        grasps: list[LabelledGrasp] = []
-        for body in sorted(clouds):
-            for view, batch, index in _object_views(clouds[body], world.objects[body], episode,
-                                                    settings):
-                labelled = _label_view(world, gripper, state, body, view, batch, index,
-                                       settings, rng)
-                if labelled:
-                    views.append(view)
-                    grasps += labelled
+        views = [(body, view) for body in sorted(clouds)
+                 for view in _object_views(clouds[body], world.objects[body], episode, settings)]
+        yield scene, (world, gripper, state, rng), views
         p.removeState(state, physicsClientId=world.client)
-    return EpisodeLabels(episode, scene, tuple(views), tuple(grasps))
 
 
-def _label_view(world: World, gripper: Gripper, state: int, body: int, view: GraspView,
-                batch: ViewBatch, index: int, settings: LabellingSettings,
-                rng: np.random.Generator) -> list[LabelledGrasp]:
-    """Score a view's dense candidates, lift-test a sample, keep the recordable ones."""
+CHECKS = ("valid", "fit", "sweep", "cone", "lever")
+"""Verdicts of :func:`check_outcomes`: valid, or failing only that analytic check."""
+
+
+def check_outcomes(objects: Sequence[ObjectSpec], settings: LabellingSettings, seed: int,
+                   episode: int, per_check: int) -> list[tuple[str, bool]]:
+    """(verdict, lift test succeeded) of the grasps of one episode, to measure what each
+    analytic check is worth: per grasp view up to ``per_check`` valid candidates and as many
+    failing only each check (``AnalyticGrasps.failing_only``), drawn at random among those
+    the opened gripper can be placed at (the labeller's placement test, which no positive
+    skips)."""
+    out: list[tuple[str, bool]] = []
+    with _episode(objects, settings, seed, episode) as (_, sim, object_views):
+        for body, (_, batch, index) in object_views:
+            out += _check_view(*sim, body, batch, index, settings, per_check)
+    return out
+
+
+def _check_view(world: World, gripper: Gripper, state: int, rng: np.random.Generator,
+                body: int, batch: ViewBatch, index: int, settings: LabellingSettings,
+                per_check: int) -> list[tuple[str, bool]]:
+    """:func:`check_outcomes` of one grasp view."""
+    scored = _scored_candidates(world, body, batch, index, settings)
+    if scored is None:
+        return []
+    _, _, positions, quats, analysis, widths, opening = scored
+    groups = {"valid": analysis.valid, **analysis.failing_only(settings.analytic)}
+    out: list[tuple[str, bool]] = []
+    for verdict in CHECKS:
+        tested = 0
+        for i in rng.permutation(np.flatnonzero(groups[verdict]))[:4 * per_check]:
+            blocked = gripper_blocked(world.client, gripper, [(positions[i], quats[i])],
+                                      opening[i], [set()])
+            p.restoreState(state, physicsClientId=world.client)
+            if blocked is not None:
+                continue
+            result = lift_test(world.client, gripper, positions[i], quats[i], float(widths[i]),
+                               body, settings.execution, settings.lift)
+            p.restoreState(state, physicsClientId=world.client)
+            out.append((verdict, bool(result.success)))
+            tested += 1
+            if tested == per_check:
+                break
+    gripper.park()
+    return out
+
+
+def _scored_candidates(world: World, body: int, batch: ViewBatch, index: int,
+                       settings: LabellingSettings) -> tuple | None:
+    """A view's dense candidates, analysed: pixels, angles, positions, orientations [x, y, z,
+    w], the ``AnalyticGrasps``, clearing widths and approach openings (metres); None without
+    candidates."""
     pixels, angles, positions, rotations = view_candidates(batch, index, settings,
                                                            world.table_top_z)
     if not len(pixels):
-        return []
+        return None
     analysis = analyse_grasps(world.client, body, positions, rotations, settings.gripper,
                               settings.analytic)
     # both jaws' first hits past the closing line give a negative clearing width: open to 0
     widths = np.maximum(np.where(np.isfinite(analysis.width_m), analysis.width_m,
                                  settings.gripper.stroke_m), 0.0)
     quats = Rotation.from_matrix(rotations).as_quat(canonical=True)
+    opening = np.clip(widths + settings.execution.width_margin_m, 0.0, settings.gripper.stroke_m)
+    return pixels, angles, positions, quats, analysis, widths, opening
+
+
+def _label_view(world: World, gripper: Gripper, state: int, rng: np.random.Generator,
+                body: int, view: GraspView, batch: ViewBatch, index: int,
+                settings: LabellingSettings) -> list[LabelledGrasp]:
+    """Score a view's dense candidates, lift-test a sample, keep the recordable ones."""
+    scored = _scored_candidates(world, body, batch, index, settings)
+    if scored is None:
+        return []
+    pixels, angles, positions, quats, analysis, widths, opening = scored
     # Rays starting inside a body (a palm corner below the table top) report no hit: the
     # opened gripper placed at the pose must touch nothing, the target included.
-    opening = np.clip(widths + settings.execution.width_margin_m, 0.0, settings.gripper.stroke_m)
     valid = np.array([i for i in np.flatnonzero(analysis.valid)
                       if gripper_blocked(world.client, gripper, [(positions[i], quats[i])],
                                          opening[i], [set()]) is None], dtype=np.int64)

@@ -75,8 +75,9 @@ class AnalyticGrasps:
     """Per candidate (N,): valid, score (0 where invalid), width_m (symmetric clearing opening;
     NaN without contacts on both sides), collides (a sweep ray hit something; swept only where
     both jaws touch the target and the opening fits the stroke), contacts (both
-    jaws' first hits are the target), and the score's terms alignment, support, centring and
-    com_distance_m (gravity's lever arm about the closing line, metres)."""
+    jaws' first hits are the target), the score's terms alignment, support, centring and
+    com_distance_m (gravity's lever arm about the closing line, metres), fits (the opening
+    fits the stroke) and in_cone (a contact normal in the friction cone on both sides)."""
 
     valid: np.ndarray
     score: np.ndarray
@@ -87,6 +88,19 @@ class AnalyticGrasps:
     support: np.ndarray
     centring: np.ndarray
     com_distance_m: np.ndarray
+    fits: np.ndarray
+    in_cone: np.ndarray
+
+    def failing_only(self, settings: AnalyticSettings) -> dict[str, np.ndarray]:
+        """Candidates whose jaws both touch the target and that fail exactly one of the other
+        checks, by check: fit (opening beyond the stroke), sweep (the gripper collides on
+        approach; swept only where the opening fits), cone (no contact normal in the friction
+        cone on a side), lever (gravity's lever arm beyond ``max_com_distance_m``)."""
+        passes = {"fit": self.fits, "sweep": ~self.collides, "cone": self.in_cone,
+                  "lever": self.com_distance_m <= settings.max_com_distance_m}
+        return {name: self.contacts & ~ok & np.all(
+            [other for key, other in passes.items() if key != name], axis=0)
+            for name, ok in passes.items()}
 
 
 def _cast(client: int, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray,
@@ -174,11 +188,11 @@ def analyse_grasps(client: int, target: int, positions: np.ndarray, rotations: n
     com_distance = np.abs(np.einsum("nk,nk->n", twist, closing_axis))
     centring = np.clip(1 - com_distance / settings.com_scale_m, 0.0, 1.0)
 
-    valid = (contacts & fits & ~collides & in_cone.any(axis=2).all(axis=1)
-             & (com_distance <= settings.max_com_distance_m))
+    cone = in_cone.any(axis=2).all(axis=1)
+    valid = contacts & fits & ~collides & cone & (com_distance <= settings.max_com_distance_m)
     score = np.where(valid, (alignment + support + centring) / 3, 0.0)
     return AnalyticGrasps(valid, score, width, collides, contacts, alignment, support, centring,
-                          com_distance)
+                          com_distance, fits, cone)
 
 
 def _sweep_hits(client: int, positions: np.ndarray, rotations: np.ndarray, open_half: np.ndarray,
