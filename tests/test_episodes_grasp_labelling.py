@@ -71,7 +71,7 @@ def test_scene_kinds_drawn_by_weight_with_object_counts(rng):
     with pytest.raises(ValueError, match="scene_weights"):
         LabellingSettings(scene_weights=(("isolated", 0.0),))
     with pytest.raises(ValueError, match="width_margin_m"):
-        LabellingSettings(analytic=AnalyticSettings(width_margin_m=0.01))
+        LabellingSettings(analytic=AnalyticSettings(width_margin_m=0.01, fit_margin_m=0.01))
 
 
 def test_nearest_surface_is_grasp_depth_at_every_pixel(rng):

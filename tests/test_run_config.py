@@ -117,6 +117,8 @@ def test_a_source_the_task_does_not_read_is_a_settings_error(overrides, message)
      "sim.physics.lateral_friction=-1.0: must be >= 0"),
     ("grasp_eval", "task.contact_mu=-0.5", "task.contact_mu=-0.5: must be null (off) or >= 0"),
     ("clear_table", "task.upright_deg=-1", "task.upright_deg=-1.0: must be null (off) or >= 0"),
+    ("grasp_data", "task.fit_margin_m=0.05",
+     "task.fit_margin_m=0.05: must be in [0, 0.02] m (the opening's margin on approach)"),
 ])
 def test_a_training_or_simulation_setting_that_cannot_work_is_a_settings_error(task, override,
                                                                                message):

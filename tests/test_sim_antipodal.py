@@ -48,6 +48,20 @@ def test_box_across_its_short_side_is_valid_with_its_width(world):
     assert result.com_distance_m[0] == pytest.approx(0.0, abs=1e-3)  # hangs right below
 
 
+def test_a_box_nearly_the_stroke_wide_fits_only_with_a_smaller_fit_margin(world):
+    box = dynamic_box(world, (0.13, 0.05, 0.06))  # 13 cm across a 14 cm stroke
+    centre = np.array([[0.55, 0.0, world.table_top_z + 0.04]])
+    strict = analyse_grasps(world.client, box, centre, turned(0.0)[None], GripperGeometry())
+    assert strict.contacts[0] and not strict.fits[0] and not strict.valid[0]
+    assert strict.failing_only(AnalyticSettings())["fit"][0]  # every other check passes
+    near = AnalyticSettings(fit_margin_m=0.005)
+    relaxed = analyse_grasps(world.client, box, centre, turned(0.0)[None], GripperGeometry(),
+                             near)
+    assert relaxed.fits[0] and relaxed.valid[0]
+    with pytest.raises(ValueError, match="fit_margin_m"):
+        AnalyticSettings(fit_margin_m=0.03)  # beyond the opening's own margin
+
+
 def test_off_centre_grasp_and_blocked_sweep_are_invalid(world):
     box = dynamic_box(world, (0.05, 0.20, 0.06))
     neighbour = dynamic_box(world, (0.03, 0.04, 0.15), centre_xy=(0.55 + 0.07, 0.0))

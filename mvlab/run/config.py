@@ -225,9 +225,13 @@ class GraspDataTask:
     with (u + v) % pixel_step == 0, each at `angles` closing angles; executed_valid /
     executed_invalid: analytically valid and invalid-but-touching candidates lift-tested per
     view; record_min_score: unexecuted valid candidates scoring below this are not recorded;
-    max_approach_up: views whose approach (camera +Z) has a world z above this are skipped.
-    Gripper and object physics come from `sim`. shards x episodes_per_shard episodes in all;
-    this process fills shards [shard_start, shard_stop) (None: to the end).
+    max_approach_up: views whose approach (camera +Z) has a world z above this are skipped;
+    fit_margin_m: clearance (metres) the stroke must leave beyond a valid grasp's clearing
+    width, at most the grasp motion's width margin (0.02 before session 13: lift tests of
+    candidates failing only that check succeed about as often as valid ones,
+    bench/grasp_labelling.py --by-check). Gripper and object physics come from `sim`.
+    shards x episodes_per_shard episodes in all; this process fills shards [shard_start,
+    shard_stop) (None: to the end).
     """
 
     name: str = "grasp_data"
@@ -243,6 +247,7 @@ class GraspDataTask:
     executed_invalid: int = 2
     record_min_score: float = 0.3
     max_approach_up: float = 0.2
+    fit_margin_m: float = 0.005
     episodes_per_shard: int = 4
     shards: int = 200
     shard_start: int = 0

@@ -71,8 +71,10 @@ def labelling_settings(cfg: DictConfig):
     """LabellingSettings of a grasp_data task config, the run's views and its ``sim`` group."""
     from mvlab.episodes.grasp_labelling import LabellingSettings
     from mvlab.run.recognition import projection_of, viewpoint_setup_of
+    from mvlab.sim.antipodal import AnalyticSettings
 
     t = cfg.task
+    execution = grasp_settings(cfg)
     return LabellingSettings(
         setup=viewpoint_setup_of(cfg), projection=projection_of(cfg),
         scene_weights=tuple((str(k), float(w)) for k, w in t.scene_weights.items()),
@@ -80,7 +82,9 @@ def labelling_settings(cfg: DictConfig):
         scene_redraws=t.scene_redraws, pixel_step=t.pixel_step, angles=t.angles,
         executed_valid=t.executed_valid, executed_invalid=t.executed_invalid,
         record_min_score=float(t.record_min_score), max_approach_up=t.max_approach_up,
-        gripper=gripper_geometry(cfg), execution=grasp_settings(cfg), world=world_config(cfg))
+        gripper=gripper_geometry(cfg), execution=execution, world=world_config(cfg),
+        analytic=AnalyticSettings(width_margin_m=execution.width_margin_m,
+                                  fit_margin_m=float(t.fit_margin_m)))
 
 
 def dataset_settings(cfg: DictConfig) -> dict:

@@ -246,6 +246,16 @@ def check_network_grasping(cfg: DictConfig) -> None:
             raise SettingsError(f"task.{key}", value, "must be null (off) or >= 0")
 
 
+def check_grasp_data(cfg: DictConfig) -> None:
+    """The labeller's fit margin: within the grasp motion's own opening margin."""
+    from mvlab.sim.grasp_execution import GraspSettings
+
+    value, limit = value_of(cfg, "task.fit_margin_m"), GraspSettings().width_margin_m
+    if not 0 <= value <= limit:
+        raise SettingsError("task.fit_margin_m", value,
+                            f"must be in [0, {limit}] m (the opening's margin on approach)")
+
+
 def check_make_dataset(cfg: DictConfig) -> None:
     if cfg.dataset.name != "synthetic":
         raise SettingsError("dataset", cfg.dataset.name, "task=make_dataset renders "
@@ -260,5 +270,6 @@ TASK_CHECKS: dict[str, Callable[[DictConfig], None]] = {
     "scene_capture": check_scene_capture,
     "grasp_eval": check_network_grasping,
     "clear_table": check_network_grasping,
+    "grasp_data": check_grasp_data,
 }
 """Checks of the tasks shipped here; a task module may add its own ``validate(cfg)``."""

@@ -13,7 +13,7 @@ at the pads' centre, +X closing, +Y along the pad, +Z approach) it casts, in one
   hit (target, table, basket, neighbour) means the gripper collides on approach.
 
 The opening that clears the object symmetrically is w = 2 max(|x_left|, |x_right|); the grasp is
-valid when both jaws touch the target, w + width_margin_m fits the stroke, the opened fingers and
+valid when both jaws touch the target, w + fit_margin_m fits the stroke, the opened fingers and
 the palm sweep free, on each side at least one contact normal lies in the friction cone
 (|n . x| >= 1 / sqrt(1 + mu^2), n against the closing direction), and gravity's lever arm about
 the closing line (the centre of mass's offset from it across gravity) is at most
@@ -42,7 +42,10 @@ _ACROSS = np.array([-0.5, 0.0, 0.5])
 
 @dataclass(frozen=True)
 class AnalyticSettings:
-    """Sizes in metres. width_margin_m: extra opening on approach (GraspSettings'); mu: friction
+    """Sizes in metres. width_margin_m: extra opening on approach (GraspSettings'; the opening is
+    clipped to the stroke); fit_margin_m: the clearance the stroke must leave beyond the clearing
+    width for a valid grasp (at most width_margin_m; below it, an object nearly the stroke wide
+    is approached fully open, and the sweep checks that opening); mu: friction
     coefficient the cone test assumes (below the simulated 0.6 x 1.0, for margin);
     contact_band_m: hits this close to a jaw's first contact count as touching it;
     pregrasp_distance_m: how far back along the approach the sweep starts; max_com_distance_m:
@@ -50,6 +53,7 @@ class AnalyticSettings:
     at which the centring term reaches 0."""
 
     width_margin_m: float = 0.02
+    fit_margin_m: float = 0.02
     mu: float = 0.4
     contact_band_m: float = 0.004
     pregrasp_distance_m: float = 0.10
@@ -64,6 +68,9 @@ class AnalyticSettings:
         if self.width_margin_m < 0:
             raise ValueError(f"AnalyticSettings.width_margin_m must be >= 0, "
                              f"got {self.width_margin_m}")
+        if not 0 <= self.fit_margin_m <= self.width_margin_m:
+            raise ValueError(f"AnalyticSettings.fit_margin_m must be in [0, width_margin_m = "
+                             f"{self.width_margin_m}], got {self.fit_margin_m}")
 
     @property
     def cone_cos(self) -> float:
@@ -171,7 +178,7 @@ def analyse_grasps(client: int, target: int, positions: np.ndarray, rotations: n
                         / (1 - settings.cone_cos), 0.0, 1.0)
     support = band.sum(axis=2).min(axis=1) / rays
 
-    fits = np.nan_to_num(width, nan=np.inf) + settings.width_margin_m <= g.stroke_m + 1e-9
+    fits = np.nan_to_num(width, nan=np.inf) + settings.fit_margin_m <= g.stroke_m + 1e-9
     open_half = np.minimum(np.nan_to_num(width, nan=0.0) + settings.width_margin_m,
                            g.stroke_m) / 2
     # Sweeps only where the jaws could hold the target (the others are invalid anyway).

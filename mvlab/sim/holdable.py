@@ -33,7 +33,7 @@ TURN_STEP_DEG = 20.0
 BATCH = 96
 SCREEN = AnalyticSettings(mu=0.6, max_com_distance_m=10.0)
 """The test's settings: the simulated friction, any lever arm, the execution's 2 cm margin."""
-NEAR_STROKE = replace(SCREEN, width_margin_m=0.005)
+NEAR_STROKE = replace(SCREEN, width_margin_m=0.005, fit_margin_m=0.005)
 """For candidates whose opening fits the stroke only with a smaller margin: the execution clamps
 the margin to the stroke, so an object up to nearly the stroke wide can still be closed on (the
 fingers' sweep needs some margin: with none it grazes the contacts)."""
