@@ -203,8 +203,10 @@ def _box_views(count: int, rng: np.random.Generator) -> list[GraspSample]:
 def test_training_fits_an_easy_box_set_on_held_in_views(angle_bins: int, epochs: int) -> None:
     samples = _box_views(48, np.random.default_rng(0))
     model = build_grasp_net(GraspNetConfig(max_width_px=24.0, angle_bins=angle_bins), seed=0)
+    # the quality weight of train_grasp (30): with 1 the fit hangs on float rounding (0.58 on an
+    # AMD EPYC, >= 0.8 on the machines before)
     settings = TrainingSettings(epochs=epochs, seed=0, progress=False, augment=None,
-                                reconstruction_weight=0.0, learning_rate=3e-3)
+                                reconstruction_weight=0.0, learning_rate=3e-3, quality_weight=30.0)
     before = validate(model, samples, settings)[1]
     metrics = train_grasp_net(model, samples, settings)
     held_in = validate(model, samples, settings)

@@ -119,6 +119,15 @@ def test_train_grasp_writes_a_loadable_checkpoint_and_summary(grasp_data, tmp_pa
     assert model.config.max_width_px == pytest.approx(0.14 / (0.45 / 64))
     assert output.stat().st_size < 10 * 2**20
     assert load_checkpoint(tmp_path / "run" / "grasp_net.pt")[2] == metrics
+    # scoring the checkpoint on the same data and seed gives its split and numbers back
+    scored = in_process(tmp_path / "scored", "task=train_grasp",
+                        f"task.data={summary['data_dir']}", "task.min_positives=0",
+                        "task.min_score=0.0", "task.test_fraction=0.25", f"task.evaluate={output}",
+                        f"cache_dir={root / 'cache'}")
+    assert not (tmp_path / "scored" / "grasp_net.pt").exists()
+    for key in ("val_size", "test_size", "val_success_rate", "val_strict_success_rate",
+                "test_success_rate", "test_strict_success_rate"):
+        assert scored[key] == pytest.approx(written[key]), key
 
 
 def test_train_grasp_defaults_to_the_default_grasp_data_settings(tmp_path):

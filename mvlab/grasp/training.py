@@ -199,6 +199,25 @@ def validate(
             success_rate(top1, truths, settings.jaw_px))
 
 
+def evaluate_split(
+    model: GraspNet, samples: Sequence[GraspSample], settings: TrainingSettings,
+    groups: Sequence[str] | None = None,
+) -> dict[str, float | int]:
+    """A trained ``model``'s loss and rates (``validate``) on the validation and test parts of
+    the split ``train_grasp_net`` makes of ``samples`` with the same settings and groups, as
+    ``val_*`` / ``test_*`` numbers: two networks compared on one dataset see the same views."""
+    _, val_idx, test_idx = split_indices(
+        len(samples) if groups is None else groups, settings.val_fraction, settings.seed,
+        settings.test_fraction)
+    result: dict[str, float | int] = {"val_size": len(val_idx), "test_size": len(test_idx)}
+    for part, idx in (("val", val_idx), ("test", test_idx)):
+        if len(idx):
+            loss, rate, strict = validate(model, [samples[i] for i in idx], settings)
+            result |= {f"{part}_loss": loss, f"{part}_success_rate": rate,
+                       f"{part}_strict_success_rate": strict}
+    return result
+
+
 def train_grasp_net(
     model: GraspNet, samples: Sequence[GraspSample], settings: TrainingSettings,
     groups: Sequence[str] | None = None,

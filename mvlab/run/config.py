@@ -265,7 +265,8 @@ class TrainGraspTask:
     rectangle jaw size and the width W = 1 stands for (pixels); None: as recorded / the gripper
     stroke. output: also write the checkpoint there. val_fraction / test_fraction: shares of the
     objects (all views of an object on one side) for model selection and for the held-out test
-    scored once with the selected weights.
+    scored once with the selected weights. evaluate: score that checkpoint on the same split
+    instead of training.
     """
 
     name: str = "train_grasp"
@@ -308,6 +309,9 @@ class TrainGraspTask:
     jaw_px: float | None = None
     max_width_px: float | None = None
     output: str | None = None
+    # a grasp-net checkpoint to score on this dataset's validation and test split instead of
+    # training one (the split the same seed and fractions give a training run)
+    evaluate: str = ""
     progress: bool = True
 
 

@@ -7,7 +7,8 @@ view with enough positives is a sample. The checkpoint keeps the best validation
 split by object (train / validation / held-out test), the initial weights, the shuffling and
 the augmentation follow from the run's seed.
 The checkpoint (weights, config, metrics; ``torch.load(weights_only=True)`` loadable) goes to
-``<run_dir>/grasp_net.pt`` and, with task.output set, there too.
+``<run_dir>/grasp_net.pt`` and, with task.output set, there too. With task.evaluate a given
+checkpoint is scored on the validation and test split instead (nothing is trained or written).
 """
 
 from __future__ import annotations
@@ -52,6 +53,9 @@ def validate(cfg: DictConfig) -> None:
         value = OmegaConf.select(cfg, key)
         if value is None or not value > 0:
             raise SettingsError(key, value, "must be > 0")
+    evaluate = OmegaConf.select(cfg, "task.evaluate")
+    if evaluate and not Path(evaluate).expanduser().is_file():
+        raise SettingsError("task.evaluate", evaluate, "no such checkpoint file")
     decay = OmegaConf.select(cfg, "task.ema_decay")
     if decay is not None and not 0 < decay < 1:
         raise SettingsError("task.ema_decay", decay, "must be null (off) or in (0, 1)")
@@ -62,9 +66,9 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     import torch
 
     from mvlab.grasp.augment import AugmentSettings
-    from mvlab.grasp.checkpoint import save_checkpoint
+    from mvlab.grasp.checkpoint import load_checkpoint, save_checkpoint
     from mvlab.grasp.dataset import read_grasp_dataset, shard_paths
-    from mvlab.grasp.training import TrainingSettings, train_grasp_net
+    from mvlab.grasp.training import TrainingSettings, evaluate_split, train_grasp_net
     from mvlab.models.grasp_net import GraspNetConfig, build_grasp_net
 
     task = cfg.task
@@ -94,6 +98,17 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                                 mirror=bool(task.mirror)) if task.augment else None,
         progress=task.progress)
     objects = [key.rsplit(":", 1)[0] for key in data.keys]  # "episode:instance:view"
+    dataset = {"source": str(source), "shards": len(paths), "views": len(data.samples),
+               "positive_grasps": data.positives, "positives_per_view": data.positives_per_view,
+               "executed_attempts": data.executed, "executed_successes": data.executed_successes,
+               "negatives": data.negatives, "score_precision": data.precision,
+               "unexecuted_used": data.unexecuted_used, "min_score": task.min_score,
+               "max_approach_up": max_up}
+    if task.evaluate:
+        trained, _, _ = load_checkpoint(Path(task.evaluate).expanduser())
+        scores = evaluate_split(trained, data.samples, settings, objects)
+        return {**scores, "checkpoint": str(task.evaluate), "dataset": dataset,
+                "seconds": time.perf_counter() - start}
     history = train_grasp_net(model, data.samples, settings, objects)
     for epoch, (train, val, rate) in enumerate(zip(history["train_loss"], history["val_loss"],
                                                    history["val_success_rate"], strict=True)):
@@ -101,12 +116,6 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
             "episode": epoch, "event": "end", "train_loss": train, "val_loss": val,
             "val_success_rate": rate,
             "val_strict_success_rate": history["val_strict_success_rate"][epoch]}, epoch)
-    dataset = {"source": str(source), "shards": len(paths), "views": len(data.samples),
-               "positive_grasps": data.positives, "positives_per_view": data.positives_per_view,
-               "executed_attempts": data.executed, "executed_successes": data.executed_successes,
-               "negatives": data.negatives, "score_precision": data.precision,
-               "unexecuted_used": data.unexecuted_used, "min_score": task.min_score,
-               "max_approach_up": max_up}
     best = history["best_epoch"]
     metrics = {
         "val_success_rate": history["val_success_rate"][best],
