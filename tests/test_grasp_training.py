@@ -134,6 +134,23 @@ def test_the_quality_weight_scales_the_quality_term_alone() -> None:
     assert loss(angle_off, 30.0) == pytest.approx(loss(angle_off, 1.0), rel=1e-6)
 
 
+def test_the_angle_weight_scales_the_angle_terms_alone() -> None:
+    targets = draw_grasp_maps([Grasp2D(16.0, 16.0, 0.3, 12.0)], (32, 32), 24.0).stack()[None]
+    depth = torch.zeros(1, 1, 32, 32)
+    angle_off, width_off = targets.copy(), targets.copy()
+    angle_off[0, 1:3, 16, 16] = [-1.0, 0.5]  # cos and sin errors on the grasp
+    width_off[0, 3, 16, 16] = 0.9  # a width error on the grasp
+
+    def loss(maps, weight):
+        return grasp_loss(_output(maps), torch.from_numpy(targets), depth, 0.0, 1.0,
+                          weight).item()
+    assert loss(angle_off, 5.0) == pytest.approx(5.0 * loss(angle_off, 1.0), rel=1e-5)
+    assert loss(angle_off, 1.0) > 0
+    assert loss(width_off, 5.0) == pytest.approx(loss(width_off, 1.0), rel=1e-6)
+    with pytest.raises(ValueError, match="angle_weight > 0"):
+        TrainingSettings(angle_weight=0.0)
+
+
 def test_with_a_weight_average_the_averaged_weights_are_kept() -> None:
     samples = synthetic_blob_samples(60, 32, np.random.default_rng(3))
     config = GraspNetConfig(max_width_px=24.0)

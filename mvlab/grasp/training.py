@@ -52,7 +52,8 @@ class TrainingSettings:
     positive's centre (None: the GG-CNN rectangle's centre third x jaw); ``lr_schedule``:
     "cosine" decays the learning rate to zero over the epochs (steadier late epochs for model
     selection), "constant" keeps it; ``quality_weight`` scales the quality loss (see the module
-    docstring); ``ema_decay`` (None: off) the per-step decay of the averaged weights that are
+    docstring); ``angle_weight`` the cos / sin terms; ``ema_decay`` (None: off) the per-step
+    decay of the averaged weights that are
     validated and kept."""
 
     epochs: int = 50
@@ -61,6 +62,7 @@ class TrainingSettings:
     lr_schedule: str = "constant"
     reconstruction_weight: float = 1.0
     quality_weight: float = 1.0
+    angle_weight: float = 1.0
     ema_decay: float | None = None
     val_fraction: float = 0.2
     test_fraction: float = 0.0
@@ -75,9 +77,10 @@ class TrainingSettings:
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 1:
             raise ValueError("TrainingSettings: epochs and batch_size must be >= 1")
-        if self.learning_rate <= 0 or self.reconstruction_weight < 0 or self.quality_weight <= 0:
-            raise ValueError("TrainingSettings: learning_rate > 0, reconstruction_weight >= 0 "
-                             "and quality_weight > 0")
+        if (self.learning_rate <= 0 or self.reconstruction_weight < 0 or self.quality_weight <= 0
+                or self.angle_weight <= 0):
+            raise ValueError("TrainingSettings: learning_rate > 0, reconstruction_weight >= 0, "
+                             "quality_weight > 0 and angle_weight > 0")
         if self.ema_decay is not None and not 0 < self.ema_decay < 1:
             raise ValueError(f"TrainingSettings.ema_decay must be None or in (0, 1), got "
                              f"{self.ema_decay}")
@@ -121,10 +124,12 @@ def grasp_loss(
     target_depth: torch.Tensor,
     reconstruction_weight: float,
     quality_weight: float = 1.0,
+    angle_weight: float = 1.0,
 ) -> torch.Tensor:
-    """Weighted quality loss over all pixels + angle and width losses over positive pixels
-    (targets (N, 4, H, W); with angle bins (N, 2K, H, W) as ``draw_binned_maps`` stacks them:
-    see the module docstring) + the weighted reconstruction term."""
+    """Weighted quality loss over all pixels + angle (times ``angle_weight``) and width losses
+    over positive pixels (targets (N, 4, H, W); with angle bins (N, 2K, H, W) as
+    ``draw_binned_maps`` stacks them: see the module docstring) + the weighted reconstruction
+    term."""
     if output.bin_quality is not None:
         map_loss = _binned_map_loss(output, target_maps, quality_weight)
     else:
@@ -133,10 +138,10 @@ def grasp_loss(
         count = positive.sum().clamp(min=1.0)
         map_loss = quality_weight * F.huber_loss(maps[:, 0], target_maps[:, 0],
                                                  delta=HUBER_DELTA)
-        for i in (1, 2, 3):
+        for i, weight in ((1, angle_weight), (2, angle_weight), (3, 1.0)):
             error = F.huber_loss(maps[:, i], target_maps[:, i], delta=HUBER_DELTA,
                                  reduction="none")
-            map_loss = map_loss + (error * positive).sum() / count
+            map_loss = map_loss + weight * (error * positive).sum() / count
     if reconstruction_weight == 0:
         return map_loss
     recon = F.huber_loss(output.reconstruction, target_depth, delta=HUBER_DELTA)
@@ -191,7 +196,7 @@ def validate(
             chunk = slice(start, start + settings.batch_size)
             out = model(depth[chunk])
             loss = grasp_loss(out, targets[chunk], depth[chunk], settings.reconstruction_weight,
-                              settings.quality_weight)
+                              settings.quality_weight, settings.angle_weight)
             loss_sum += loss.item() * len(out.quality)
             maps += [GraspMaps.from_stack(m) for m in out.maps().numpy()]
     top1 = [next(iter(decode_grasps(m, max_width, settings.decode)), None) for m in maps]
@@ -273,7 +278,7 @@ def train_grasp_net(
                 model.config.angle_bins,
             )
             loss = grasp_loss(model(depth), targets, depth, settings.reconstruction_weight,
-                              settings.quality_weight)
+                              settings.quality_weight, settings.angle_weight)
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()

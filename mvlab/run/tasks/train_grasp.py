@@ -49,7 +49,7 @@ def validate(cfg: DictConfig) -> None:
     at_least(cfg, "task.epochs", 1)
     at_least(cfg, "task.batch_size", 1)
     in_range(cfg, "task.max_rotation_deg", 0.0, 180.0)
-    for key in ("task.learning_rate", "task.quality_weight"):
+    for key in ("task.learning_rate", "task.quality_weight", "task.angle_weight"):
         value = OmegaConf.select(cfg, key)
         if value is None or not value > 0:
             raise SettingsError(key, value, "must be > 0")
@@ -88,7 +88,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     settings = TrainingSettings(
         epochs=task.epochs, batch_size=task.batch_size, learning_rate=task.learning_rate,
         lr_schedule=task.lr_schedule, reconstruction_weight=task.reconstruction_weight,
-        quality_weight=float(task.quality_weight),
+        quality_weight=float(task.quality_weight), angle_weight=float(task.angle_weight),
         ema_decay=None if task.ema_decay is None else float(task.ema_decay),
         val_fraction=task.val_fraction,
         test_fraction=task.test_fraction, seed=ctx.seed, jaw_px=jaw_px,
@@ -133,7 +133,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         "training": {"epochs": task.epochs, "batch_size": task.batch_size,
                      "learning_rate": task.learning_rate,
                      "reconstruction_weight": task.reconstruction_weight,
-                     "quality_weight": task.quality_weight,
+                     "quality_weight": task.quality_weight, "angle_weight": task.angle_weight,
                      "max_rotation_deg": task.max_rotation_deg, "mirror": task.mirror,
                      "ema_decay": task.ema_decay,
                      "val_fraction": task.val_fraction, "test_fraction": task.test_fraction,
