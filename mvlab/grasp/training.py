@@ -1,10 +1,10 @@
 """Training the grasp autoencoder on in-memory labelled views (paper V-B).
 
 Loss: ``quality_weight`` times Huber (delta 1) on the quality map averaged over every pixel,
-plus Huber on cos 2phi, sin 2phi and width averaged over the positive pixels only (quality
-target > 0: elsewhere there is no angle or width to learn, and a zero target there would pull
-the widths to 0), plus
-``reconstruction_weight`` times Huber on the reconstructed depth. An angle-binned network
+plus Huber on cos 2phi, sin 2phi (times ``angle_weight``) and width averaged over the positive
+pixels only (quality target > 0: elsewhere there is no angle or width to learn, and a zero
+target there would pull the widths to 0), plus ``reconstruction_weight`` times Huber on the
+reconstructed depth. An angle-binned network
 (``GraspNetConfig.angle_bins``) has a quality and a width map per closing-angle bin instead: the
 quality loss summed over the bins (times ``quality_weight``), the width loss over the positive
 (pixel, bin) pairs. Positives cover about 1.5 % of a grasp view's pixels, so with weight 1 the
@@ -52,9 +52,9 @@ class TrainingSettings:
     positive's centre (None: the GG-CNN rectangle's centre third x jaw); ``lr_schedule``:
     "cosine" decays the learning rate to zero over the epochs (steadier late epochs for model
     selection), "constant" keeps it; ``quality_weight`` scales the quality loss (see the module
-    docstring); ``angle_weight`` the cos / sin terms; ``ema_decay`` (None: off) the per-step
-    decay of the averaged weights that are
-    validated and kept."""
+    docstring); ``angle_weight`` the cos / sin terms (an angle-binned network has none);
+    ``ema_decay`` (None: off) the per-step decay of the averaged weights that are validated
+    and kept."""
 
     epochs: int = 50
     batch_size: int = 16

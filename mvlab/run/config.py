@@ -278,7 +278,7 @@ class TrainGraspTask:
     reconstruction_weight: float = 1.0
     # scales the quality loss (mvlab.grasp.training: positives are ~1.5 % of a view's pixels)
     quality_weight: float = 30.0
-    # scales the cos / sin angle terms (over the positive pixels)
+    # scales the cos / sin angle terms (over the positive pixels; angle-binned nets have none)
     angle_weight: float = 1.0
     # per-step decay of the weight average validated and kept (None: the trained weights)
     ema_decay: float | None = 0.99

@@ -81,10 +81,6 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     max_width_px = task.max_width_px or data.stroke_m / data.pixel_size_m
     jaw_px = data.jaw_px if task.jaw_px is None else float(task.jaw_px)
     torch.set_num_threads(int(cfg.torch_threads))
-    model = build_grasp_net(GraspNetConfig(max_width_px=float(max_width_px),
-                                           skip_connections=bool(task.skip_connections),
-                                           angle_bins=int(task.angle_bins)),
-                            seed=ctx.seed)
     settings = TrainingSettings(
         epochs=task.epochs, batch_size=task.batch_size, learning_rate=task.learning_rate,
         lr_schedule=task.lr_schedule, reconstruction_weight=task.reconstruction_weight,
@@ -109,6 +105,10 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         scores = evaluate_split(trained, data.samples, settings, objects)
         return {**scores, "checkpoint": str(task.evaluate), "dataset": dataset,
                 "seconds": time.perf_counter() - start}
+    model = build_grasp_net(GraspNetConfig(max_width_px=float(max_width_px),
+                                           skip_connections=bool(task.skip_connections),
+                                           angle_bins=int(task.angle_bins)),
+                            seed=ctx.seed)
     history = train_grasp_net(model, data.samples, settings, objects)
     for epoch, (train, val, rate) in enumerate(zip(history["train_loss"], history["val_loss"],
                                                    history["val_success_rate"], strict=True)):
