@@ -91,7 +91,7 @@ def main() -> None:
     args = parser.parse_args()
     model, _, _ = load_checkpoint(args.checkpoint)
     data = read_grasp_dataset(shard_paths(args.data), 1, args.min_score)
-    objects = [key.rsplit(":", 1)[0] for key in data.keys]
+    objects = data.objects
     _, val, test = split_indices(objects, args.val_fraction, args.seed, args.test_fraction)
     samples = [data.samples[i] for i in (val if args.part == "val" else test)]
     maps, _ = predict_grasp_maps(model, np.stack([s.depth for s in samples]))

@@ -161,6 +161,12 @@ class GraspDataset:
     def positives_per_view(self) -> float:
         return self.positives / len(self.samples)
 
+    @property
+    def objects(self) -> list[str]:
+        """Each sample's object ("episode:instance" of its "episode:instance:view" key): the
+        groups of the training split."""
+        return [key.rsplit(":", 1)[0] for key in self.keys]
+
 
 def read_grasp_dataset(paths: Sequence[str | Path], min_positives: int = 1,
                        min_score: float = 0.5, min_precision: float = 0.9,

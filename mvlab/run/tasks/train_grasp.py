@@ -93,7 +93,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         augment=AugmentSettings(max_rotation_rad=float(np.radians(task.max_rotation_deg)),
                                 mirror=bool(task.mirror)) if task.augment else None,
         progress=task.progress)
-    objects = [key.rsplit(":", 1)[0] for key in data.keys]  # "episode:instance:view"
+    objects = data.objects
     dataset = {"source": str(source), "shards": len(paths), "views": len(data.samples),
                "positive_grasps": data.positives, "positives_per_view": data.positives_per_view,
                "executed_attempts": data.executed, "executed_successes": data.executed_successes,
