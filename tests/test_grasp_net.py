@@ -108,6 +108,23 @@ def test_skip_connections_feed_fine_encoder_features_into_the_decoder() -> None:
         == config
 
 
+def test_a_widened_network_keeps_its_representation_size() -> None:
+    config = GraspNetConfig(skip_connections=True).widened(2.0)
+    assert config.encoder_channels == (32, 32, 64, 64, 64, 64, 32, 16)
+    assert config.decoder_channels == (32, 64, 64, 64, 32, 32)
+    assert GraspNetConfig().widened(1.0) == GraspNetConfig()
+    wide, plain = build_grasp_net(config, seed=0).eval(), build_grasp_net(seed=0).eval()
+    assert sum(p.numel() for p in wide.parameters()) > 3 * sum(
+        p.numel() for p in plain.parameters())
+    x = torch.rand(2, 1, 64, 64)
+    with torch.no_grad():
+        assert wide.encode(x).shape == plain.encode(x).shape == (2, 1024)
+        assert wide(x).maps().shape == (2, 4, 64, 64)
+    assert GraspNetConfig.from_dict(config.to_dict()) == config
+    with pytest.raises(ValueError, match="scale must be > 0"):
+        GraspNetConfig().widened(0.0)
+
+
 def test_angle_bins_collapse_to_the_best_bins_quality_angle_and_width() -> None:
     model = build_grasp_net(GraspNetConfig(angle_bins=8), seed=0).eval()
     assert model.decoder[-1].out_channels == 17

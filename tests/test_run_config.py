@@ -112,6 +112,7 @@ def test_a_source_the_task_does_not_read_is_a_settings_error(overrides, message)
      "task.max_rotation_deg=-5.0: must be in [0.0, 180.0]"),
     ("train_grasp", "task.quality_weight=0", "task.quality_weight=0.0: must be > 0"),
     ("train_grasp", "task.angle_weight=-1", "task.angle_weight=-1.0: must be > 0"),
+    ("train_grasp", "task.channel_scale=0", "task.channel_scale=0.0: must be > 0"),
     ("train_grasp", "task.evaluate=missing/grasp_net.pt",
      "task.evaluate=missing/grasp_net.pt: no such checkpoint file"),
     ("grasp_eval", "sim.gripper.grip_force_n=0", "sim.gripper.grip_force_n=0.0: must be > 0"),

@@ -23,7 +23,7 @@ the 8x8 bottleneck can place: a bottleneck cell spans 8x8 pixels (56 mm of a gra
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, NamedTuple
 
 import torch
@@ -94,6 +94,19 @@ class GraspNetConfig:
             used.add(factor)
             factor //= s
         return tuple(sources)
+
+    def widened(self, scale: float) -> GraspNetConfig:
+        """The same network with every layer's channels times ``scale`` (rounded, at least 1),
+        except the eighth convolution's, so the depth representation keeps its size d."""
+        if not scale > 0:
+            raise ValueError(f"GraspNetConfig.widened: scale must be > 0, got {scale}")
+
+        def times(channels: tuple[int, ...]) -> tuple[int, ...]:
+            return tuple(max(1, round(c * scale)) for c in channels)
+
+        return replace(self, encoder_channels=(*times(self.encoder_channels[:-1]),
+                                               self.encoder_channels[-1]),
+                       decoder_channels=times(self.decoder_channels))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (lists, numbers) for checkpoints and configs."""

@@ -302,6 +302,9 @@ class TrainGraspTask:
     spot_px: float | None = None
     # U-Net-style encoder features into the decoder (mvlab.models.grasp_net; the paper: off)
     skip_connections: bool = False
+    # every layer's channels times this, the last convolution's excepted so the depth
+    # representation keeps its size (mvlab.models.grasp_net GraspNetConfig.widened; 1: as shipped)
+    channel_scale: float = 1.0
     # views whose approach has a world z above this are left out (None: all; -1 is straight
     # down): the grasp evaluation's task.max_approach_up should then match it
     max_approach_up: float | None = None

@@ -49,7 +49,8 @@ def validate(cfg: DictConfig) -> None:
     at_least(cfg, "task.epochs", 1)
     at_least(cfg, "task.batch_size", 1)
     in_range(cfg, "task.max_rotation_deg", 0.0, 180.0)
-    for key in ("task.learning_rate", "task.quality_weight", "task.angle_weight"):
+    for key in ("task.learning_rate", "task.quality_weight", "task.angle_weight",
+                "task.channel_scale"):
         value = OmegaConf.select(cfg, key)
         if value is None or not value > 0:
             raise SettingsError(key, value, "must be > 0")
@@ -107,7 +108,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                 "seconds": time.perf_counter() - start}
     model = build_grasp_net(GraspNetConfig(max_width_px=float(max_width_px),
                                            skip_connections=bool(task.skip_connections),
-                                           angle_bins=int(task.angle_bins)),
+                                           angle_bins=int(task.angle_bins)
+                                           ).widened(float(task.channel_scale)),
                             seed=ctx.seed)
     history = train_grasp_net(model, data.samples, settings, objects)
     for epoch, (train, val, rate) in enumerate(zip(history["train_loss"], history["val_loss"],
