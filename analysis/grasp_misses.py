@@ -94,7 +94,8 @@ def main() -> None:
     objects = data.objects
     _, val, test = split_indices(objects, args.val_fraction, args.seed, args.test_fraction)
     samples = [data.samples[i] for i in (val if args.part == "val" else test)]
-    maps, _ = predict_grasp_maps(model, np.stack([s.depth for s in samples]))
+    downs = None if any(s.down is None for s in samples) else np.stack([s.down for s in samples])
+    maps, _ = predict_grasp_maps(model, np.stack([s.depth for s in samples]), downs)
     views = miss_breakdown(maps, samples, model.config.max_width_px)
     for table in summary(views):
         print(table.to_markdown(index=False, floatfmt=".3f"), end="\n\n")

@@ -19,7 +19,7 @@ from mvlab.episodes.grasp_labelling import (
     view_grasp_pose,
 )
 from mvlab.grasp.dataset import read_grasp_dataset, shard_paths
-from mvlab.grasp.representation import Grasp2D, grasp_depth, grasp_to_world
+from mvlab.grasp.representation import Grasp2D, grasp_depth, grasp_to_world, view_down
 from mvlab.record import Recorder
 from mvlab.record.schemas import GRASP_VIEW_TOPIC
 from mvlab.run.objects import resolve_object_set
@@ -189,6 +189,18 @@ def test_dataset_keeps_only_views_approaching_from_above_a_limit(tmp_path):
     downward = read_grasp_dataset(shard_paths(tmp_path), max_approach_up=-0.5)
     assert downward.keys == ("v0",) and downward.approach_up == pytest.approx((-1.0,))
     assert downward.positives == 1
+
+
+def test_dataset_samples_carry_world_down_in_their_view_frame(tmp_path):
+    cam = pose(Rotation.random(random_state=5).as_matrix())
+    _, quat = view_grasp_pose(cam, np.array([0.0, 0.0, 0.4]), 0.5)  # write_shard's angle
+    write_shard(tmp_path / "shard-00000.mcap", {"v0": 10},
+                [("v0", 10, "success", 0.8)], {"v0": list(quat)})
+    (sample,) = read_grasp_dataset(shard_paths(tmp_path)).samples
+    np.testing.assert_allclose(sample.down, -cam[2, :3], atol=1e-6)
+    np.testing.assert_allclose(view_down(cam), -cam[2, :3])
+    # turned back into the world frame it is straight down
+    np.testing.assert_allclose(sample.down @ cam[:3, :3].T, [0, 0, -1], atol=1e-6)
 
 
 def test_dataset_refuses_attempts_without_their_view(tmp_path):

@@ -4,12 +4,17 @@ image and find them where the image content went."""
 import numpy as np
 import pytest
 
-from mvlab.grasp.augment import AugmentSettings, random_augmentation, transform_view
+from mvlab.grasp.augment import (
+    AugmentSettings,
+    random_augmentation,
+    transform_down,
+    transform_view,
+)
 from mvlab.grasp.decode import decode_grasps
 from mvlab.grasp.maps import draw_grasp_maps
 from mvlab.grasp.metrics import angle_difference
 from mvlab.grasp.representation import Grasp2D
-from mvlab.grasp.samples import synthetic_blob_samples
+from mvlab.grasp.samples import GraspSample, synthetic_blob_samples
 
 MAX_WIDTH = 40.0
 
@@ -63,12 +68,12 @@ def test_random_augmentation_is_deterministic_and_keeps_labels_on_the_object() -
     samples = synthetic_blob_samples(8, 64, np.random.default_rng(3))
     settings = AugmentSettings()
     for sample in samples:
-        first = random_augmentation(sample.depth, sample.grasps, np.random.default_rng(7), settings)
-        again = random_augmentation(sample.depth, sample.grasps, np.random.default_rng(7), settings)
-        np.testing.assert_array_equal(first[0], again[0])
-        assert first[1] == again[1]
-        for g in first[1]:
-            assert first[0][int(round(g.v)), int(round(g.u))] > 0
+        first = random_augmentation(sample, np.random.default_rng(7), settings)
+        again = random_augmentation(sample, np.random.default_rng(7), settings)
+        np.testing.assert_array_equal(first.depth, again.depth)
+        assert first.grasps == again.grasps
+        for g in first.grasps:
+            assert first.depth[int(round(g.v)), int(round(g.u))] > 0
     with pytest.raises(ValueError, match="zoom_range"):
         AugmentSettings(zoom_range=(1.2, 1.0))
 
@@ -94,10 +99,31 @@ def test_random_mirrors_take_both_sides_and_leave_the_rest_of_the_draw_as_it_was
     depth, grasp = _bar_view(0.0)
     plain = AugmentSettings(max_rotation_rad=0.0)
     mirrored = AugmentSettings(max_rotation_rad=0.0, mirror=True)
-    us = {round(random_augmentation(depth, [grasp], np.random.default_rng(s), mirrored)[1][0].u)
+    sample = GraspSample(depth, [grasp])
+    us = {round(random_augmentation(sample, np.random.default_rng(s), mirrored).grasps[0].u)
           > 31.5 for s in range(16)}
     assert us == {True, False}
     rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
-    random_augmentation(depth, [grasp], rng_a, plain)
+    random_augmentation(sample, rng_a, plain)
     rng_b.uniform(size=4)  # rotation, zoom and the two shifts: the draws of a plain augmentation
     assert rng_a.random() == rng_b.random()
+
+
+def test_the_down_vector_turns_with_the_view_so_a_grasp_keeps_its_tilt_to_gravity() -> None:
+    depth, grasp = _bar_view(np.deg2rad(30))
+    down = np.array([0.6, -0.48, 0.64])
+    sample = GraspSample(depth, [grasp], down)
+    settings = AugmentSettings(mirror=True)
+
+    def closing_down(g, d):  # the world z of the closing direction, up to its sign
+        return abs(np.cos(g.angle) * d[0] + np.sin(g.angle) * d[1])
+
+    for seed in range(8):
+        moved = random_augmentation(sample, np.random.default_rng(seed), settings)
+        assert moved.down[2] == pytest.approx(down[2])
+        assert np.linalg.norm(moved.down) == pytest.approx(1.0, abs=1e-6)
+        assert closing_down(moved.grasps[0], moved.down) == pytest.approx(
+            closing_down(grasp, down), abs=1e-6)
+    np.testing.assert_allclose(transform_down(down, np.pi / 2), [0.48, 0.6, 0.64], atol=1e-6)
+    np.testing.assert_allclose(transform_down(down, 0.0, (True, False)), [-0.6, -0.48, 0.64])
+    assert random_augmentation(GraspSample(depth, [grasp]), np.random.default_rng(0)).down is None

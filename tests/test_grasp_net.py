@@ -125,6 +125,24 @@ def test_a_widened_network_keeps_its_representation_size() -> None:
         GraspNetConfig().widened(0.0)
 
 
+def test_a_down_input_network_needs_the_down_vector_and_keeps_it_out_of_the_encoder() -> None:
+    model = build_grasp_net(GraspNetConfig(skip_connections=True, down_input=True), seed=0).eval()
+    plain = build_grasp_net(GraspNetConfig(skip_connections=True), seed=0).eval()
+    x = torch.rand(2, 1, 64, 64)
+    down = torch.tensor([[0.0, 0.6, 0.8], [0.6, 0.0, 0.8]])
+    with torch.no_grad():
+        out = model(x, down)
+        turned = model(x, down.flip(1))
+        assert out.maps().shape == (2, 4, 64, 64)
+        assert not torch.allclose(out.maps(), turned.maps())  # the heads read it
+        assert model.encode(x).shape == plain.encode(x).shape
+        assert torch.equal(plain(x, down).maps(), plain(x).maps())  # others ignore it
+    with pytest.raises(ValueError, match="down_input"):
+        model(x)
+    with pytest.raises(ValueError, match=r"down must be \(N, 3\)"):
+        model(x, down[:1])
+
+
 def test_angle_bins_collapse_to_the_best_bins_quality_angle_and_width() -> None:
     model = build_grasp_net(GraspNetConfig(angle_bins=8), seed=0).eval()
     assert model.decoder[-1].out_channels == 17

@@ -250,3 +250,34 @@ def test_the_cosine_schedule_decays_the_rate_and_an_unknown_schedule_is_rejected
     assert all(a >= b for a, b in zip(seen[:-1], seen[1:], strict=True))
     with pytest.raises(ValueError, match="lr_schedule"):
         TrainingSettings(lr_schedule="step")
+
+
+def _disc_views(count: int, rng: np.random.Generator) -> list[GraspSample]:
+    """32 px views of a centred flat disc, which looks the same whatever way gravity points,
+    and one positive across it whose closing axis is horizontal: only the down vector says
+    which angle that is."""
+    rows, cols = np.mgrid[0:32, 0:32]
+    depth = np.where((rows - 15.5) ** 2 + (cols - 15.5) ** 2 <= 36, 0.7, 0.0).astype(np.float32)
+    samples = []
+    for _ in range(count):
+        tilt, heading = rng.uniform(0.3, 0.9), rng.uniform(-np.pi, np.pi)
+        down = np.array([np.sin(tilt) * np.cos(heading), np.sin(tilt) * np.sin(heading),
+                         np.cos(tilt)])
+        grasp = Grasp2D(15.5, 15.5, heading + np.pi / 2, 14.0, 1.0)  # closing _|_ image down
+        samples.append(GraspSample(depth, [grasp], down))
+    return samples
+
+
+def test_a_down_input_network_learns_what_the_view_alone_cannot_show() -> None:
+    samples = _disc_views(64, np.random.default_rng(0))
+    settings = TrainingSettings(epochs=30, seed=0, progress=False, augment=None, batch_size=16,
+                                reconstruction_weight=0.0, learning_rate=3e-3, quality_weight=30.0)
+    rates = {}
+    for down_input in (False, True):
+        model = build_grasp_net(GraspNetConfig(max_width_px=20.0, down_input=down_input), seed=0)
+        train_grasp_net(model, samples, settings)
+        rates[down_input] = validate(model, samples, settings)[1]
+    # without it the network can only guess: a 60-degree window of 180 (about 1 / 3)
+    assert rates[True] >= 0.8 and rates[False] <= 0.65
+    with pytest.raises(ValueError, match="down_input"):  # a view without its down vector
+        validate(model, [GraspSample(s.depth, s.grasps) for s in samples[:2]], settings)

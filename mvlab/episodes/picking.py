@@ -50,7 +50,14 @@ from scipy.spatial.transform import Rotation
 from mvlab.grasp.antipodal import AntipodalSettings, antipodal_3d_grasps, antipodal_grasps
 from mvlab.grasp.decode import DecodeSettings, decode_grasps
 from mvlab.grasp.inference import predict_grasp_maps
-from mvlab.grasp.representation import Grasp2D, Grasp6D, grasp_to_world, metric_depth_image, upright
+from mvlab.grasp.representation import (
+    Grasp2D,
+    Grasp6D,
+    grasp_to_world,
+    metric_depth_image,
+    upright,
+    view_down,
+)
 from mvlab.models.grasp_net import GraspNet
 from mvlab.record.schemas import GRASP_QUALITY_TOPIC, GRASP_VIEW_TOPIC
 from mvlab.sim.feasibility import (
@@ -377,7 +384,8 @@ def lift_view_grasps(net: GraspNet, decode: DecodeSettings, execution: GraspSett
     (``mvlab.sim.feasibility.centred_jaws``), opened at least as wide as that cloud needs and
     backed off the table only as far as that opening needs; with the view's Q map (k, k).
     ``keep`` (k, k) bool: pixels where grasps may lie (None: all)."""
-    maps, _ = predict_grasp_maps(net, batch.depth[index : index + 1])
+    maps, _ = predict_grasp_maps(net, batch.depth[index : index + 1],
+                                 view_down(batch.cam_to_world[index : index + 1]))
     view_maps = maps[0] if keep is None else replace(maps[0], quality=maps[0].quality * keep)
     depth_m = metric_depth_image(batch.depth[index],
                                  lambda d: batch.camera_depth_m(index, d))

@@ -19,6 +19,7 @@ import numpy as np
 from scipy.ndimage import affine_transform
 
 from mvlab.grasp.representation import Grasp2D, wrap_grasp_angle
+from mvlab.grasp.samples import GraspSample
 
 
 @dataclass(frozen=True)
@@ -112,14 +113,23 @@ def _mirror(depth: np.ndarray, grasps: Sequence[Grasp2D], mirror_u: bool, mirror
     return np.ascontiguousarray(depth), grasps
 
 
+def transform_down(down: np.ndarray, angle: float,
+                   mirror: tuple[bool, bool] = (False, False)) -> np.ndarray:
+    """World down (3,) in the camera frame of a view mirrored, then rotated by ``angle`` radians
+    as ``transform_view`` does it: its image part (x, y) turns with the image, z stays."""
+    x, y, z = np.asarray(down, dtype=np.float64)
+    x, y = (-x if mirror[0] else x), (-y if mirror[1] else y)
+    cos, sin = np.cos(angle), np.sin(angle)
+    return np.array([cos * x - sin * y, sin * x + cos * y, z], dtype=np.float32)
+
+
 def random_augmentation(
-    depth: np.ndarray,
-    grasps: Sequence[Grasp2D],
+    sample: GraspSample,
     rng: np.random.Generator,
     settings: AugmentSettings | None = None,
-) -> tuple[np.ndarray, list[Grasp2D]]:
+) -> GraspSample:
     """A random mirror, rotation, zoom and shift (drawn from ``rng`` within ``settings``) of a
-    view."""
+    view, its grasps and its down vector."""
     settings = settings or AugmentSettings()
     angle = rng.uniform(-settings.max_rotation_rad, settings.max_rotation_rad)
     zoom = rng.uniform(*settings.zoom_range)
@@ -128,5 +138,7 @@ def random_augmentation(
     if settings.mirror:
         flips = rng.random(2) < 0.5
         mirror = (bool(flips[0]), bool(flips[1]))
-    return transform_view(depth, grasps, angle, zoom, (float(shift[0]), float(shift[1])),
-                          mirror)
+    depth, grasps = transform_view(sample.depth, sample.grasps, angle, zoom,
+                                   (float(shift[0]), float(shift[1])), mirror)
+    down = None if sample.down is None else transform_down(sample.down, angle, mirror)
+    return GraspSample(depth, grasps, down)

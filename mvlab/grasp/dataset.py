@@ -23,8 +23,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from mvlab.grasp.representation import Grasp2D
+from mvlab.grasp.representation import Grasp2D, view_down
 from mvlab.grasp.samples import GraspSample
 from mvlab.record import Recorder, Recording
 from mvlab.record.digest import settings_digest
@@ -199,6 +200,8 @@ def read_grasp_dataset(paths: Sequence[str | Path], min_positives: int = 1,
     for views, events, _ in shards:
         grasps: dict[str, list[Grasp2D]] = {}
         up = {e["view"]["key"]: _approach_up(e["pose"]["orientation"]) for e in events}
+        downs = {e["view"]["key"]: _view_down(e["pose"]["orientation"], e["angle_rad"])
+                 for e in events}
         for event in events:
             outcome = event["outcome"]
             negatives += outcome == "failure"
@@ -213,7 +216,7 @@ def read_grasp_dataset(paths: Sequence[str | Path], min_positives: int = 1,
             if max_approach_up is not None and up.get(key, np.inf) > max_approach_up:
                 continue
             if len(good) >= min_positives:
-                samples.append(GraspSample(depth, tuple(good)))
+                samples.append(GraspSample(depth, tuple(good), downs.get(key)))
                 keys.append(key)
                 approach.append(up[key])
                 positives += len(good)
@@ -226,6 +229,16 @@ def read_grasp_dataset(paths: Sequence[str | Path], min_positives: int = 1,
         use_unexecuted, positives, negatives, *(constants[n].pop() for n in
                                                 ("jaw_px", "pixel_size_m", "stroke_m")),
         tuple(map(Path, paths)))
+
+
+def _view_down(quaternion: Sequence[float], angle_rad: float) -> np.ndarray | None:
+    """World down in the camera frame of the view an attempt was made in (None if its pose is
+    not finite): the gripper frame is the camera frame turned by the grasp angle about +Z."""
+    if not np.all(np.isfinite(quaternion)) or not np.isfinite(angle_rad):
+        return None
+    gripper = Rotation.from_quat(quaternion).as_matrix()
+    camera = gripper @ Rotation.from_rotvec([0.0, 0.0, -float(angle_rad)]).as_matrix()
+    return view_down(camera)
 
 
 def _approach_up(quaternion: Sequence[float]) -> float:

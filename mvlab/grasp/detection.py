@@ -15,7 +15,7 @@ import numpy as np
 from mvlab.grasp.decode import DecodeSettings, decode_grasps, grasps_to_world
 from mvlab.grasp.inference import predict_grasp_maps
 from mvlab.grasp.maps import GraspMaps
-from mvlab.grasp.representation import Grasp2D, Grasp6D, metric_depth_image
+from mvlab.grasp.representation import Grasp2D, Grasp6D, metric_depth_image, view_down
 from mvlab.models.grasp_net import GraspNet
 from mvlab.views import ObjectViews, ProjectionSettings, ViewpointSetup, object_views
 
@@ -49,7 +49,8 @@ class GraspDetector:
         batch = views.grasp
         best = views.best_grasp_view()
         t_views = time.perf_counter()
-        maps, _ = predict_grasp_maps(self.net, batch.depth[best : best + 1])
+        maps, _ = predict_grasp_maps(self.net, batch.depth[best : best + 1],
+                                     view_down(batch.cam_to_world[best : best + 1]))
         t_net = time.perf_counter()
         image_grasps = decode_grasps(maps[0], self.net.config.max_width_px, self.decode)
         depth_m = metric_depth_image(batch.depth[best], lambda d: batch.camera_depth_m(best, d))

@@ -152,6 +152,13 @@ def pixel_to_camera(
     return np.array([x, y, depth_m], dtype=np.float64)
 
 
+def view_down(cam_to_world: np.ndarray) -> np.ndarray:
+    """World down (-Z) in a view's camera frame (..., 3), unit, from view poses (..., 4, 4) or
+    their rotations (..., 3, 3): its (x, y) is where gravity points in the image (+u, +v), its
+    z how nearly the view looks down (1: straight down)."""
+    return -np.asarray(cam_to_world, dtype=np.float64)[..., 2, :3]
+
+
 def grasp_to_world(
     grasp: Grasp2D,
     cam_to_world: np.ndarray,

@@ -17,11 +17,13 @@ from mvlab.grasp.representation import Grasp2D
 
 @dataclass(frozen=True)
 class GraspSample:
-    """One training view: normalised depth (H, W) float32 (0 = empty, nearer = larger) and its
-    positive grasps in pixels (stored as a tuple)."""
+    """One training view: normalised depth (H, W) float32 (0 = empty, nearer = larger), its
+    positive grasps in pixels (stored as a tuple) and, where known, world down in the view's
+    camera frame (3,) (``mvlab.grasp.representation.view_down``; None: unknown)."""
 
     depth: np.ndarray
     grasps: Sequence[Grasp2D]
+    down: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         depth = np.asarray(self.depth, dtype=np.float32)
@@ -29,6 +31,11 @@ class GraspSample:
             raise ValueError(f"GraspSample.depth must be (H, W), got shape {depth.shape}")
         object.__setattr__(self, "depth", depth)
         object.__setattr__(self, "grasps", tuple(self.grasps))
+        if self.down is not None:
+            down = np.asarray(self.down, dtype=np.float32)
+            if down.shape != (3,) or not np.all(np.isfinite(down)):
+                raise ValueError(f"GraspSample.down must be a finite (3,) vector, got {down}")
+            object.__setattr__(self, "down", down)
 
 
 def synthetic_blob_samples(

@@ -34,9 +34,8 @@ from mvlab.grasp.augment import AugmentSettings, random_augmentation
 from mvlab.grasp.decode import DecodeSettings, decode_grasps
 from mvlab.grasp.maps import GraspMaps, draw_binned_maps, draw_grasp_maps
 from mvlab.grasp.metrics import success_rate
-from mvlab.grasp.representation import Grasp2D
 from mvlab.grasp.samples import GraspSample
-from mvlab.models.grasp_net import GraspNet, GraspNetOutput
+from mvlab.models.grasp_net import GraspNet, GraspNetConfig, GraspNetOutput
 from mvlab.progress import progress_bar
 
 HUBER_DELTA = 1.0
@@ -162,22 +161,25 @@ def _binned_map_loss(output: GraspNetOutput, target_maps: torch.Tensor,
 
 
 def _batch_tensors(
-    views: Sequence[np.ndarray],
-    grasp_sets: Sequence[Sequence[Grasp2D]],
-    max_width_px: float,
-    settings: TrainingSettings,
-    bins: int = 0,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Depth (N, 1, H, W) and target maps (N, 4, H, W) tensors of a batch ((N, 2 bins, H, W)
-    for an angle-binned network)."""
-    depth = torch.from_numpy(np.stack(views).astype(np.float32)[:, None])
+    samples: Sequence[GraspSample], config: GraspNetConfig, settings: TrainingSettings
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """Depth (N, 1, H, W), target maps (N, 4, H, W) ((N, 2 bins, H, W) for an angle-binned
+    network) and, for a ``down_input`` network, down (N, 3) tensors of a batch."""
+    depth = torch.from_numpy(np.stack([s.depth for s in samples]).astype(np.float32)[:, None])
     draw = {"jaw_px": settings.jaw_px, "quality_floor": settings.quality_floor,
             "spot_px": settings.spot_px}
+    bins, max_width_px = config.angle_bins, config.max_width_px
     maps = np.stack([
-        draw_binned_maps(grasps, view.shape, max_width_px, bins, **draw) if bins
-        else draw_grasp_maps(grasps, view.shape, max_width_px, **draw).stack()
-        for view, grasps in zip(views, grasp_sets, strict=True)])
-    return depth, torch.from_numpy(maps)
+        draw_binned_maps(s.grasps, s.depth.shape, max_width_px, bins, **draw) if bins
+        else draw_grasp_maps(s.grasps, s.depth.shape, max_width_px, **draw).stack()
+        for s in samples])
+    down = None
+    if config.down_input:
+        if any(s.down is None for s in samples):
+            raise ValueError("a down_input grasp network trains on views whose down vector is "
+                             "known (GraspSample.down)")
+        down = torch.from_numpy(np.stack([s.down for s in samples]).astype(np.float32))
+    return depth, torch.from_numpy(maps), down
 
 
 def validate(
@@ -186,15 +188,14 @@ def validate(
     """Loss and top-1 success rates (jaw = width / 2, and the strict fixed jaw) of ``samples``."""
     max_width = model.config.max_width_px
     truths = [s.grasps for s in samples]
-    depth, targets = _batch_tensors([s.depth for s in samples], truths, max_width, settings,
-                                    model.config.angle_bins)
+    depth, targets, down = _batch_tensors(samples, model.config, settings)
     model.eval()
     loss_sum = 0.0
     maps: list[GraspMaps] = []
     with torch.inference_mode():
         for start in range(0, len(depth), settings.batch_size):
             chunk = slice(start, start + settings.batch_size)
-            out = model(depth[chunk])
+            out = model(depth[chunk], None if down is None else down[chunk])
             loss = grasp_loss(out, targets[chunk], depth[chunk], settings.reconstruction_weight,
                               settings.quality_weight, settings.angle_weight)
             loss_sum += loss.item() * len(out.quality)
@@ -264,20 +265,10 @@ def train_grasp_net(
         total = 0.0
         for start in range(0, len(order), settings.batch_size):
             batch = [samples[i] for i in order[start : start + settings.batch_size]]
-            if settings.augment is None:
-                pairs = [(s.depth, s.grasps) for s in batch]
-            else:
-                pairs = [
-                    random_augmentation(s.depth, s.grasps, rng, settings.augment) for s in batch
-                ]
-            depth, targets = _batch_tensors(
-                [p[0] for p in pairs],
-                [p[1] for p in pairs],
-                model.config.max_width_px,
-                settings,
-                model.config.angle_bins,
-            )
-            loss = grasp_loss(model(depth), targets, depth, settings.reconstruction_weight,
+            if settings.augment is not None:
+                batch = [random_augmentation(s, rng, settings.augment) for s in batch]
+            depth, targets, down = _batch_tensors(batch, model.config, settings)
+            loss = grasp_loss(model(depth, down), targets, depth, settings.reconstruction_weight,
                               settings.quality_weight, settings.angle_weight)
             optimiser.zero_grad()
             loss.backward()

@@ -18,6 +18,12 @@ Q the best bin's quality, the angle its centre, W its width.
 resolution into the first decoder layer working at that resolution (U-Net style, by
 concatenation; the bottleneck's own resolution excluded), so the maps are not limited to what
 the 8x8 bottleneck can place: a bottleneck cell spans 8x8 pixels (56 mm of a grasp view).
+
+``down_input`` (off in the paper's network) gives every decoder layer world down in the view's
+camera frame as three more (constant) input channels: views are in the object's PCA frame, which
+says nothing of where gravity points, and whether a grasp holds depends on it (a closing axis
+near vertical rarely lifts the object). The encoder does not see it, so the depth
+representation stays a function of the view alone.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ from torch import nn
 ENCODER_LAYERS = 8
 DECODER_LAYERS = 7
 OUTPUT_CHANNELS = 5
+DOWN_CHANNELS = 3
 
 
 @dataclass(frozen=True)
@@ -49,6 +56,7 @@ class GraspNetConfig:
     max_width_px: float = 40.0
     skip_connections: bool = False
     angle_bins: int = 0
+    down_input: bool = False
 
     def __post_init__(self) -> None:
         checks = [
@@ -177,6 +185,7 @@ class GraspNet(nn.Module):
         self._skips = cfg.skip_sources()
         decoder_in = tuple(
             c + (0 if src is None else cfg.encoder_channels[src])
+            + (DOWN_CHANNELS if cfg.down_input else 0)
             for c, src in zip((cfg.encoder_channels[-1], *cfg.decoder_channels), self._skips,
                               strict=True))
         decoder_out = (*cfg.decoder_channels, cfg.output_channels)
@@ -222,10 +231,8 @@ class GraspNet(nn.Module):
         stride = self.config.total_stride
         return self.config.encoder_channels[-1] * (height // stride) * (width // stride)
 
-    def _decode(self, x: torch.Tensor) -> torch.Tensor:
+    def _decode(self, x: torch.Tensor, down: torch.Tensor | None) -> torch.Tensor:
         self._check_input(x)
-        if not self.config.skip_connections:
-            return self.decoder(self.encoder(x))
         features = []
         for layer in self.encoder:
             x = layer(x)
@@ -233,12 +240,27 @@ class GraspNet(nn.Module):
         for source, indices in zip(self._skips, self._decoder_layers, strict=True):
             if source is not None:
                 x = torch.cat([x, features[source]], dim=1)
+            if down is not None:
+                x = torch.cat([x, down[:, :, None, None].expand(-1, -1, *x.shape[2:])], dim=1)
             for i in indices:
                 x = self.decoder[i](x)
         return x
 
-    def forward(self, x: torch.Tensor) -> GraspNetOutput:
-        raw = self._decode(x)
+    def _check_down(self, x: torch.Tensor, down: torch.Tensor | None) -> torch.Tensor | None:
+        if not self.config.down_input:
+            return None
+        if down is None:
+            raise ValueError("this grasp network takes world down in each view's camera frame "
+                             "(GraspNetConfig.down_input): pass down (N, 3)")
+        if tuple(down.shape) != (x.shape[0], DOWN_CHANNELS):
+            raise ValueError(f"down must be (N, 3) for {x.shape[0]} views, got "
+                             f"{tuple(down.shape)}")
+        return down.to(x.dtype)
+
+    def forward(self, x: torch.Tensor, down: torch.Tensor | None = None) -> GraspNetOutput:
+        """Outputs of (N, 1, H, W) views; ``down`` (N, 3) world down in each view's camera
+        frame, read only by a ``down_input`` network (which needs it)."""
+        raw = self._decode(x, self._check_down(x, down))
         bins = self.config.angle_bins
         if bins:
             bin_quality = torch.sigmoid(raw[:, 1 : 1 + bins])

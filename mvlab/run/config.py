@@ -305,6 +305,9 @@ class TrainGraspTask:
     # every layer's channels times this, the last convolution's excepted so the depth
     # representation keeps its size (mvlab.models.grasp_net GraspNetConfig.widened; 1: as shipped)
     channel_scale: float = 1.0
+    # world down in each view's camera frame into every decoder layer (mvlab.models.grasp_net;
+    # the paper: off): the views' PCA frame hides gravity, which decides whether a grasp lifts
+    down_input: bool = False
     # views whose approach has a world z above this are left out (None: all; -1 is straight
     # down): the grasp evaluation's task.max_approach_up should then match it
     max_approach_up: float | None = None

@@ -108,7 +108,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                 "seconds": time.perf_counter() - start}
     model = build_grasp_net(GraspNetConfig(max_width_px=float(max_width_px),
                                            skip_connections=bool(task.skip_connections),
-                                           angle_bins=int(task.angle_bins)
+                                           angle_bins=int(task.angle_bins),
+                                           down_input=bool(task.down_input)
                                            ).widened(float(task.channel_scale)),
                             seed=ctx.seed)
     history = train_grasp_net(model, data.samples, settings, objects)
