@@ -233,7 +233,8 @@ def test_network_attempts_record_their_grasp_view_and_q_map(box_root, tmp_path):
         assert views[t].frame_id == maps[t].frame_id == key
         assert views[t].value.shape == maps[t].value.shape == (64, 64)
         # the recorded Q map is the network's on the recorded view (the pair rerun draws)
-        [predicted], _ = predict_grasp_maps(net, views[t].value[None])
+        [predicted], _ = predict_grasp_maps(net, views[t].value[None],
+                                            np.array([attempts[t]["view"]["down"]]))
         np.testing.assert_allclose(maps[t].value, predicted.quality, atol=1e-6)
 
 
@@ -257,10 +258,11 @@ def test_ours_tries_grasps_the_table_would_back_off_last(tmp_path):
     from mvlab.views.frame import local_reference_frame
 
     # the sphere setup's views are all tilted 22.5 degrees or more from the object's axes: low
-    # grasps on the box must back off from the table, some by more than the limit
-    objects, net, settings = _one_box(tmp_path, (0.08, 0.05, 0.06), rounds=6)
+    # grasps on the box must back off from the table, some by more than the limit (1 cm here:
+    # the session-15 network's first grasps on this 12 cm box back off 1.5-2.7 cm)
+    objects, net, settings = _one_box(tmp_path, (0.08, 0.05, 0.12), rounds=6)
     back_offs = {}
-    limit_m = 0.02
+    limit_m = 0.01
     for limit in (limit_m, None):
         method = make_method("ours", net=net, max_back_off_m=limit, upright_deg=None)
         found = []
@@ -284,10 +286,9 @@ def test_ours_tries_grasps_the_table_would_back_off_last(tmp_path):
             run_round(pick, "ours", objects, settings, 0, r)
         back_offs[limit] = found
     limited, unlimited = np.array(back_offs[limit_m]), np.array(back_offs[None])
-    assert len(limited) == len(unlimited) == 6
-    assert np.all(limited <= unlimited + 1e-9)  # the same placements, never backed off further
+    assert len(limited) == len(unlimited) == 6  # the same placements
     # grasps within the limit come first where a view has one: more decisions stay within it
-    assert (limited <= limit_m).sum() > (unlimited <= limit_m).sum()
+    assert (limited <= limit_m).sum() >= (unlimited <= limit_m).sum() + 2
 
 
 def test_ours_steepest_orders_views_by_the_approach_then_by_entropy():

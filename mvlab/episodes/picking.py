@@ -107,7 +107,9 @@ class GraspDecision:
     position (3,) metres, the grasp frame origin (between the pads); orientation (4,) quaternion
     [x, y, z, w] with +Z the approach and +X the closing direction; width_m the opening the
     method asks for (before the execution's margin and clamp); quality the method's score in
-    [0, 1]; view {"setup", "index", "key"} the view it came from (index/key None when none);
+    [0, 1]; view {"setup", "index", "key"} the view it came from (index/key None when none),
+    with "down", world down in its camera frame (what a ``down_input`` network reads), where
+    a network chose;
     image_grasp {"u", "v", "angle", "width"} pixels / radians in that view, or None; seconds
     the wall time of the decision; view_depth (k, k) the normalised depth view and quality_map
     (k, k) the network's Q map on it, where a network chose the grasp (else None).
@@ -346,8 +348,13 @@ class ViewGraspMethod(NetworkGraspMethod):
             return None
         index, grasp = found
         key = f"{index}{'-flipped' if flipped[index] else ''}"
-        return _decision(grasp, {"setup": setup_name, "index": int(index), "key": key},
-                         batch.depth[index], start)
+        return _decision(grasp, {"setup": setup_name, "index": int(index), "key": key,
+                                 "down": _down_list(batch, index)}, batch.depth[index], start)
+
+
+def _down_list(batch: ViewBatch, index: int) -> list[float]:
+    """World down in view ``index``'s camera frame, as the attempt event records it."""
+    return [round(float(x), 6) for x in view_down(batch.cam_to_world[index])]
 
 
 @dataclass(frozen=True)
@@ -454,8 +461,8 @@ class SceneGraspMethod(NetworkGraspMethod):
                                     keep=target.depth[0] > 0)
         if found is None:
             return None
-        return _decision(found[1], {"setup": self.name, "index": 0, "key": "scene"},
-                         batch.depth[0], start)
+        return _decision(found[1], {"setup": self.name, "index": 0, "key": "scene",
+                                    "down": _down_list(batch, 0)}, batch.depth[0], start)
 
 
 @dataclass

@@ -43,7 +43,8 @@ Event fields (JSON Schemas in ``EVENT_SCHEMAS``; ``?`` marks nullable, ``+`` ext
 
 - mvlab.Interaction: experiment, iteration, action (teach|ask|correct), category, predicted?,
   correct?, view_id, known_categories, stored_instances, window_accuracy?
-- mvlab.GraspAttempt +: episode, attempt, object_id, category?, method, view {setup, index?},
+- mvlab.GraspAttempt +: episode, attempt, object_id, category?, method, view {setup, index?,
+  + key, down (a network's view: world down in its camera frame)},
   pose? {position [x, y, z] metres, orientation [x, y, z, w]} in the world frame, width_m,
   quality, outcome (success|failure|not_executed: a scored label that was not run), reason?
   (pose and view.index are null where a method found no grasp or used no view: grasp
