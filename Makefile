@@ -36,14 +36,15 @@ bench: $(STAMP)
 
 # Dense grasp labels on the full simulated geometry, a sample verified by lift tests (two
 # processes on disjoint shards of the cache; re-running resumes), then the grasp network trained
-# on them and shipped. Sphere grasp views (the default views when the shipped network was made).
-# The shipped network used the 156 shards below (624 episodes, about 2.5 hours on 2 shared cores).
+# on them and shipped. Sphere grasp views. The shipped network (session 15) used the 132 shards
+# below (settings hash 1c70c5c3216a3636; about 80 minutes of both cores) and trained in 15
+# minutes on one thread; README "Shipped checkpoint".
 grasp-model: $(STAMP)
-	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_stop=96 & \
-	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_start=100 task.shard_stop=160 & \
+	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_stop=62 & \
+	$(BIN)/mvlab task=grasp_data views=sphere task.shards=200 task.shard_start=100 task.shard_stop=170 & \
 	wait
-	$(BIN)/mvlab task=train_grasp views=sphere task.epochs=20 task.learning_rate=0.001 task.skip_connections=true \
-		task.quality_weight=30 task.ema_decay=0.99 task.max_rotation_deg=0 torch_threads=1 \
+	$(BIN)/mvlab task=train_grasp views=sphere task.epochs=20 task.learning_rate=0.001 \
+		task.skip_connections=true task.down_input=true torch_threads=1 \
 		task.output=mvlab/models/weights/grasp_net.pt
 
 # The grasp evaluation table of the README (paper Table III plus pile and clutter rows): every
