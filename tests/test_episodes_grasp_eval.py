@@ -342,8 +342,9 @@ def test_near_vertical_grasps_on_a_flat_box_are_executed_straight_down_and_hold(
     from mvlab.views import viewpoint_setup
 
     # 18 mm thick: no sphere view looks straight down on it, so its grasps come tilted (with
-    # the session-8 network 5 of 8 held tilted, 8 of 8 turned upright; the session-9 one holds
-    # both ways)
+    # the session-8 network 5 of 8 held tilted, 8 of 8 turned upright; the session-9 and -15
+    # ones hold both ways; the session-15 one takes 6 of 8 from views 60-68 degrees off
+    # vertical when the steep views' tilted grasps would back off from the table)
     objects, net, settings = _one_box(tmp_path, (0.10, 0.06, 0.018), rounds=8)
     tilts, successes = {}, {}
     for upright_deg in (None, 30.0):
@@ -355,8 +356,10 @@ def test_near_vertical_grasps_on_a_flat_box_are_executed_straight_down_and_hold(
                     for a in attempts]
         tilts[upright_deg] = [np.degrees(np.arccos(np.clip(-z[2], -1.0, 1.0))) for z in approach]
         successes[upright_deg] = sum(a["outcome"] == "success" for a in attempts)
-    assert min(tilts[None]) > 10 and max(tilts[30.0]) < 0.5
-    assert successes[30.0] >= 7
+    assert min(tilts[None]) > 10
+    # turned: a grasp from a view within 30 degrees of vertical is executed straight down
+    assert not any(0.5 < t <= 30.0 for t in tilts[30.0])
+    assert sum(t < 0.5 for t in tilts[30.0]) >= 6 and successes[30.0] >= 7
 
 
 def test_attempts_on_a_box_too_wide_to_hold_count_apart(tmp_path):

@@ -1,13 +1,9 @@
 """Decoding grasp maps into ranked grasps and lifting them to the world (paper III-E).
 
 The quality map is smoothed with a Gaussian, its local maxima are the grasp candidates, ranked
-by smoothed quality; where there are fewer than ``top_k`` of them (a network whose quality is
-one smooth hill per object part), the best remaining pixels more than ``min_distance_px`` (on
-either axis) from every candidate taken follow them, best first, so a planner still has other
-places to try when the first is infeasible. Angle is read from the smoothed cos/sin maps and
-width from the width map as it is (smoothing would blend the peak's width with the
-background's, which the network is not trained on) at each candidate. NaN in any map counts
-as "no grasp" (quality 0).
+by smoothed quality; angle is read from the smoothed cos/sin maps and width from the width map
+as it is (smoothing would blend the peak's width with the background's, which the network is
+not trained on) at each peak. NaN in any map counts as "no grasp" (quality 0).
 """
 
 from __future__ import annotations
@@ -72,39 +68,17 @@ def decode_grasps(
         num_peaks=settings.top_k,
         exclude_border=False,
     )
-    peaks = peaks[np.argsort(-quality[peaks[:, 0], peaks[:, 1]], kind="stable")]
-    peaks = _fill_peaks(quality, peaks, settings)
     if len(peaks) == 0:
         return []
     rows, cols = peaks[:, 0], peaks[:, 1]
+    order = np.argsort(-quality[rows, cols], kind="stable")
+    rows, cols = rows[order], cols[order]
     angles = 0.5 * np.arctan2(sin2[rows, cols], cos2[rows, cols])
     widths = np.clip(width[rows, cols], 0.0, None) * max_width_px
     return [
         Grasp2D(u=float(c), v=float(r), angle=float(a), width=float(w), quality=float(q))
         for r, c, a, w, q in zip(rows, cols, angles, widths, quality[rows, cols], strict=True)
     ]
-
-
-def _fill_peaks(quality: np.ndarray, peaks: np.ndarray, settings: DecodeSettings) -> np.ndarray:
-    """``peaks`` (P, 2) rows / columns, then, up to ``settings.top_k`` in all, the best pixels of
-    at least ``min_quality`` outside a (2 min_distance + 1)-pixel square around every pixel
-    taken, best first."""
-    free = quality.copy()
-    reach = settings.min_distance_px
-    taken = [tuple(p) for p in peaks]
-
-    def suppress(r: int, c: int) -> None:
-        free[max(r - reach, 0):r + reach + 1, max(c - reach, 0):c + reach + 1] = -np.inf
-
-    for r, c in taken:
-        suppress(r, c)
-    while len(taken) < settings.top_k:
-        r, c = np.unravel_index(int(np.argmax(free)), free.shape)
-        if not free[r, c] >= settings.min_quality:
-            break
-        taken.append((int(r), int(c)))
-        suppress(int(r), int(c))
-    return np.array(taken, dtype=int).reshape(-1, 2)
 
 
 def grasps_to_world(
