@@ -200,8 +200,12 @@ def read_grasp_dataset(paths: Sequence[str | Path], min_positives: int = 1,
     for views, events, _ in shards:
         grasps: dict[str, list[Grasp2D]] = {}
         up = {e["view"]["key"]: _approach_up(e["pose"]["orientation"]) for e in events}
-        downs = {e["view"]["key"]: _view_down(e["pose"]["orientation"], e["angle_rad"])
-                 for e in events}
+        downs: dict[str, np.ndarray] = {}  # one finite pose per view decides its camera
+        for e in events:
+            key = e["view"]["key"]
+            if key not in downs and (down := _view_down(e["pose"]["orientation"],
+                                                        e["angle_rad"])) is not None:
+                downs[key] = down
         for event in events:
             outcome = event["outcome"]
             negatives += outcome == "failure"
