@@ -16,7 +16,9 @@ any top-down grasp on its footprint pass the analytic test on its full geometry)
 records the verdict (``target_holdable``), a round's end the objects left on the table that
 no such grasp could hold (``left_unholdable``), and the summary gives success and clearing
 both over everything and over what could be held (a YCB cracker box lying flat is 16 cm wide
-against a 14 cm stroke).
+against a 14 cm stroke). Such an object is first pushed to the table's edge and grasped there
+when ``make_picker`` is given slide settings (``mvlab.episodes.sliding``; the task's
+``slide_to_edge``); the attempt records the slide.
 
 Every attempt targets one visible object (the one with the fewest failed attempts, then the
 highest cloud top) and places it into the basket nearer to it; an object that ends in the
@@ -197,6 +199,7 @@ def attempt_event(method: str, scenario: str, round_index: int, attempt: int,
         "reason": None if result.success else (result.reason or NO_GRASP),
         "lifted": bool(result.lifted), "image_grasp": d.image_grasp if d else None,
         "decision_ms": 1000.0 * d.seconds if d else None, "target_holdable": bool(target_holdable),
+        "slide": result.slide,
     }
 
 
@@ -293,10 +296,11 @@ def summarize(attempts: Sequence[dict], rounds: Sequence[dict]) -> dict:
     (as recorded on /grasp/attempt and /episode): attempts, successes, success_rate with a
     Wilson 95% interval, lifted_rate, first_attempt_rate (rounds whose first attempt
     succeeded), declutter_rate (removed / placed), rounds_cleared, per-object success,
-    failure reasons, ms per decision (decisions that found a grasp); ``holdable``: the same
-    success rate and interval over attempts whose target the gripper could hold where it lay,
-    and the rounds cleared of everything it could hold (None for recordings made before the
-    screen existed)."""
+    failure reasons, ms per decision (decisions that found a grasp, edge grasps aside);
+    ``holdable``: the same success rate and interval over attempts whose target the gripper
+    could hold where it lay, and the rounds cleared of everything it could hold (None for
+    recordings made before the screen existed); ``slides``: attempts whose target was pushed to
+    the table's edge first, those grasped there and their successes."""
     n = len(attempts)
     successes = sum(a["outcome"] == "success" for a in attempts)
     lifted = sum(bool(a["lifted"]) for a in attempts)
@@ -310,7 +314,8 @@ def summarize(attempts: Sequence[dict], rounds: Sequence[dict]) -> dict:
         o["successes"] += a["outcome"] == "success"
     for o in per_object.values():
         o["success_rate"] = o["successes"] / o["attempts"]
-    ms = [a["decision_ms"] for a in attempts if a["decision_ms"] is not None]
+    ms = [a["decision_ms"] for a in attempts  # edge grasps' time is mostly their pushes'
+          if a["decision_ms"] is not None and a["view"]["setup"] != "edge"]
     low, high = wilson_interval(successes, n)
     screened = all("target_holdable" in a for a in attempts) and all(
         "cleared_holdable" in r for r in rounds)
@@ -336,4 +341,12 @@ def summarize(attempts: Sequence[dict], rounds: Sequence[dict]) -> dict:
                                                if a["outcome"] == "failure").items())),
         "ms_per_decision": float(np.mean(ms)) if ms else None,
         "holdable": holdable,
+        "slides": _slides(attempts),
     }
+
+
+def _slides(attempts: Sequence[dict]) -> dict:
+    slid = [a for a in attempts if a.get("slide")]
+    at_edge = [a for a in slid if a["slide"]["grasped_at_edge"]]
+    return {"attempts": len(slid), "grasped_at_edge": len(at_edge),
+            "successes": sum(a["outcome"] == "success" for a in at_edge)}

@@ -47,6 +47,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from mvlab.episodes.sliding import SlideSettings, slide_to_edge
 from mvlab.grasp.antipodal import AntipodalSettings, antipodal_3d_grasps, antipodal_grasps
 from mvlab.grasp.decode import DecodeSettings, decode_grasps
 from mvlab.grasp.inference import predict_grasp_maps
@@ -131,12 +132,14 @@ class PickResult:
     """decision None: the method found no feasible grasp; success: the object ended inside the
     target basket; lifted: it was held at the top of the 10 cm lift (VGN's rule,
     ``GraspResult.lifted``); reason: a GraspFailure value, ``no_grasp``, or None on
-    success."""
+    success; slide: what the slide to the table's edge did before the grasp
+    (``mvlab.episodes.sliding.Slide.to_dict``), None when there was none."""
 
     decision: GraspDecision | None
     success: bool
     lifted: bool
     reason: str | None
+    slide: dict | None = None
 
 
 class GraspMethod(Protocol):
@@ -164,21 +167,38 @@ SETTLE_AFTER_S = 2.0
 """Most simulated seconds the scene gets to come to rest after an attempt (``World.settle``)."""
 
 
-def make_picker(method: GraspMethod, settings: GraspSettings | None = None) -> Picker:
+def make_picker(method: GraspMethod, settings: GraspSettings | None = None,
+                slide: SlideSettings | None = None) -> Picker:
     """decide, then execute in simulation (approach, close, lift, carry, release), then let the
     scene come to rest: an object a failed attempt knocked over would otherwise still be rolling
-    when the camera takes the next decision's frame, and that grasp would aim where it was."""
+    when the camera takes the next decision's frame, and that grasp would aim where it was.
+
+    slide (None: never): an object too wide for the stroke lying flat is first pushed to the
+    table's edge and grasped there (``mvlab.episodes.sliding``), whatever the method; when the
+    push does not get it far enough, the method decides on its last observed cloud."""
     settings = settings or GraspSettings()
 
     def pick(world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
              basket: BasketRegion, rng: np.random.Generator) -> PickResult:
-        decision = method.decide(world, gripper, body, cloud, rng)
+        start = time.perf_counter()
+        slid = None if slide is None else slide_to_edge(world, gripper, body, cloud, rng, slide)
+        if slid is not None and slid.cloud is None:
+            return PickResult(None, False, False, NO_GRASP, slid.to_dict())
+        if slid is not None and slid.grasp is not None:  # its seconds include the pushes
+            g = slid.grasp
+            decision = GraspDecision(g.position, g.orientation, g.width_m, 1.0,
+                                     {"setup": "edge", "index": None, "key": slid.edge}, None,
+                                     time.perf_counter() - start)
+        else:
+            decision = method.decide(world, gripper, body,
+                                     cloud if slid is None else slid.cloud, rng)
+        record = None if slid is None else slid.to_dict()
         if decision is None:
-            return PickResult(None, False, False, NO_GRASP)
+            return PickResult(None, False, False, NO_GRASP, record)
         result = execute_grasp(world.client, gripper, decision.position, decision.orientation,
                                decision.width_m, body, basket, settings)
         world.settle(SETTLE_AFTER_S)
-        return PickResult(decision, result.success, result.lifted, result.reason)
+        return PickResult(decision, result.success, result.lifted, result.reason, record)
 
     return pick
 

@@ -50,7 +50,9 @@ Event fields (JSON Schemas in ``EVENT_SCHEMAS``; ``?`` marks nullable, ``+`` ext
   (pose and view.index are null where a method found no grasp or used no view: grasp
   evaluation); optional (grasp labels, read by ``mvlab.grasp.dataset``): u, v, angle_rad,
   width_px (the image grasp, pixels / radians), jaw_px, pixel_size_m, stroke_m; optional
-  (grasp evaluation) target_holdable (``mvlab.sim.holdable`` on the target where it lay)
+  (grasp evaluation) target_holdable (``mvlab.sim.holdable`` on the target where it lay),
+  slide? {edge, pushes, distance_m, grasped_at_edge} (the target was pushed to the table's
+  edge first, ``mvlab.episodes.sliding``; view.setup "edge" when it was grasped there)
 - mvlab.SceneSpec +: seed, objects [{instance_id, category?, urdf, scale, position (metres),
   orientation_xyzw}]
 - mvlab.Episode +: episode, event (start|end|summary)
@@ -202,10 +204,19 @@ EVENT_SCHEMAS: dict[str, dict] = {
             "stroke_m": {"type": "number"},
             # grasp evaluation: could any top-down grasp hold the target where it lay
             "target_holdable": {"type": "boolean"},
+            # grasp evaluation: the push to the table's edge before the grasp, if any
+            "slide": {
+                "anyOf": [
+                    _object({"edge": {"type": "string"}, "pushes": {"type": "integer"},
+                             "distance_m": {"type": "number"},
+                             "grasped_at_edge": {"type": "boolean"}}, extra=False),
+                    {"type": "null"},
+                ]
+            },
         },
         extra=True,
         optional=("u", "v", "angle_rad", "width_px", "jaw_px", "pixel_size_m", "stroke_m",
-                  "target_holdable"),
+                  "target_holdable", "slide"),
     ),
     "mvlab.SceneSpec": _object(
         {

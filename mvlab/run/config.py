@@ -362,8 +362,10 @@ class GraspEvalTask:
     their view has them); centre_jaws: network grasps centred on the observed cloud along their
     closing axis before their opening is sized (mvlab/episodes/picking.py); contact_mu: network
     grasps whose jaws meet the observed outline outside a friction cone of this coefficient are
-    tried after the others (null: no check; mvlab/episodes/picking.py); record_frames: log
-    the camera frame and object clouds at every decision.
+    tried after the others (null: no check; mvlab/episodes/picking.py); slide_to_edge: an
+    object lying flat too wide for the stroke is pushed to the table's edge and grasped there,
+    before any method decides (mvlab/episodes/sliding.py); record_frames: log the camera frame
+    and object clouds at every decision.
     """
 
     name: str = "grasp_eval"
@@ -384,6 +386,7 @@ class GraspEvalTask:
     upright_deg: float | None = 30.0
     centre_jaws: bool = True
     contact_mu: float | None = 0.5
+    slide_to_edge: bool = True
     record_frames: bool = True
     progress: bool = True
 

@@ -143,7 +143,7 @@ class GraspResult:
     lifted: bool = False
 
 
-class _Clock:
+class Clock:
     """Steps one pybullet client and counts the simulated time."""
 
     def __init__(self, client: int) -> None:
@@ -159,8 +159,8 @@ class _Clock:
         return max(1, int(np.ceil(duration_s / self.dt)))
 
 
-def _min_jerk_path(start: np.ndarray, end: np.ndarray, speed_m_s: float,
-                   clock: _Clock) -> np.ndarray:
+def min_jerk_path(start: np.ndarray, end: np.ndarray, speed_m_s: float,
+                   clock: Clock) -> np.ndarray:
     """Positions (K, 3), one per step, from start to end with a minimum-jerk time profile."""
     distance = float(np.linalg.norm(end - start))
     # A minimum-jerk profile peaks at 1.875x its mean speed; size the duration on the mean.
@@ -208,7 +208,7 @@ def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientati
         raise RuntimeError(f"gripper body {gripper.body_id} is not in pybullet client {client} "
                            "(was the simulation reset?); create a new Gripper")
     open_width = gripper.geometry.clamp_width(width_m + settings.width_margin_m)
-    clock = _Clock(client)
+    clock = Clock(client)
     progress = {"lifted": False}
     try:
         reason = _run_attempt(clock, gripper, pos, orn, open_width, object_id, basket, settings,
@@ -222,7 +222,7 @@ def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientati
                        lifted=progress["lifted"])
 
 
-def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarray,
+def _run_attempt(clock: Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarray,
                  open_width: float, object_id: int, basket: BasketRegion,
                  settings: GraspSettings, progress: dict) -> GraspFailure | None:
     """Run the attempt's phases; the failure, None on success; progress["lifted"] is set
@@ -235,7 +235,7 @@ def _run_attempt(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarr
     p.performCollisionDetection(physicsClientId=client)
     if gripper.bodies_in_contact() - {object_id}:
         return GraspFailure.COLLISION_ON_APPROACH
-    for target in _min_jerk_path(pregrasp, pos, settings.approach_speed_m_s, clock):
+    for target in min_jerk_path(pregrasp, pos, settings.approach_speed_m_s, clock):
         gripper.move_to(target, orn)
         clock.step()
         if gripper.bodies_in_contact() - {object_id}:
@@ -274,7 +274,7 @@ def held_offset_xy(client: int, object_id: int, grasp_position: np.ndarray) -> n
     return np.mean(object_aabb(client, object_id), axis=0)[:2] - np.asarray(grasp_position)[:2]
 
 
-def _close(clock: _Clock, gripper: Gripper, object_id: int, settings: GraspSettings) -> bool:
+def _close(clock: Clock, gripper: Gripper, object_id: int, settings: GraspSettings) -> bool:
     """Close with the force limit until the fingers stall; whether both touch the object."""
     gripper.command_width(0.0, settings.grip_force_n)
     for i in range(clock.n_steps(settings.close_time_s)):
@@ -284,12 +284,12 @@ def _close(clock: _Clock, gripper: Gripper, object_id: int, settings: GraspSetti
     return all(gripper.fingers_touching(object_id))
 
 
-def _carry(clock: _Clock, gripper: Gripper, start: np.ndarray, end: np.ndarray, orn: np.ndarray,
+def _carry(clock: Clock, gripper: Gripper, start: np.ndarray, end: np.ndarray, orn: np.ndarray,
            object_id: int, settings: GraspSettings) -> bool:
     """Move the closed gripper from start to end; False as soon as the object is dropped."""
     if np.allclose(start, end):
         return True
-    for i, target in enumerate(_min_jerk_path(start, end, settings.transport_speed_m_s, clock)):
+    for i, target in enumerate(min_jerk_path(start, end, settings.transport_speed_m_s, clock)):
         gripper.move_to(target, orn)
         clock.step()
         if i % settings.hold_check_interval_steps == 0 and not gripper.touching(object_id):
@@ -341,7 +341,7 @@ def lift_test(client: int, gripper: Gripper, position: np.ndarray, orientation: 
     if not np.isfinite(width_m) or width_m < 0:
         raise ValueError(f"grasp width_m must be finite and >= 0 metres, got {width_m}")
     open_width = gripper.geometry.clamp_width(width_m + settings.width_margin_m)
-    clock = _Clock(client)
+    clock = Clock(client)
     try:
         reason = _run_lift(clock, gripper, pos, orn, open_width, object_id, settings, lift)
     finally:
@@ -352,7 +352,7 @@ def lift_test(client: int, gripper: Gripper, position: np.ndarray, orientation: 
                        sim_time_s=clock.steps * clock.dt, open_width_m=open_width)
 
 
-def _run_lift(clock: _Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarray,
+def _run_lift(clock: Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarray,
               open_width: float, object_id: int, settings: GraspSettings,
               lift: LiftSettings) -> GraspFailure | None:
     client = clock.client

@@ -144,6 +144,7 @@ def summary_from_recording(path: Path) -> dict:
 def run(cfg: DictConfig, ctx: RunContext) -> dict:
     from mvlab.episodes.grasp_eval import run_round, summarize
     from mvlab.episodes.picking import ANALYTIC, make_picker
+    from mvlab.episodes.sliding import SlideSettings
     from mvlab.run.grasping import grasp_settings
 
     names = method_names(cfg.task.method)
@@ -164,7 +165,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         summary["scene_network"] = {"checkpoint": str(cfg.grasp_scene_checkpoint),
                                     "digest": file_digest(cfg.grasp_scene_checkpoint)[:12]}
     for k, name in enumerate(names):
-        picker = make_picker(methods[name], grasp_settings(cfg))
+        slide = SlideSettings() if cfg.task.slide_to_edge else None
+        picker = make_picker(methods[name], grasp_settings(cfg), slide)
         start = time.perf_counter()
         attempts, ends = [], []
         for r in progress_bar(range(rounds), desc=f"{name} {settings.scenario}", unit="round",
