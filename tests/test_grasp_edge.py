@@ -87,6 +87,12 @@ def test_a_push_nudges_a_corner_further_but_never_tips_the_object_over_the_edge(
     assert push_towards(near, edge, settings).distance_m == pytest.approx(0.005, abs=1e-3)
     assert push_towards(box_cloud((1.04, 0.0), (0.21, 0.16, 0.06)), edge,
                         settings).distance_m == 0.0
+    # a box turned 12 degrees arrives corner first: the push carries its best strip_m-wide
+    # strip overhang_m out, further than its leading corner alone would need
+    turned = box_cloud((0.90, 0.0), (0.16, 0.21, 0.07), 12.0)
+    plan = push_towards(turned, edge, settings)
+    assert plan.distance_m > 1.05 + settings.overhang_m - turned[:, 0].max() + 0.005
+    assert overhang_strip(turned + [plan.distance_m, 0.0, 0.0], edge, settings) is not None
 
 
 def test_the_edge_grasp_pinches_the_overhang_from_beyond_the_edge():

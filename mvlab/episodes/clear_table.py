@@ -211,16 +211,6 @@ def scene_state(world: World, seed: int, kind: str) -> SceneSpec:
     return SceneSpec(seed, kind, tuple(objects))
 
 
-def on_table(world: World, body: int) -> bool:
-    """Whether a body's AABB centre lies over the table top, above it, and in no basket."""
-    lo, hi = world.aabb(body)
-    centre = (lo + hi) / 2
-    (cx, cy), (sx, sy) = world.config.table_center_xy, world.config.table_size_xy
-    over = abs(centre[0] - cx) <= sx / 2 and abs(centre[1] - cy) <= sy / 2
-    return bool(over and centre[2] > world.table_top_z
-                and not any(b.contains(body) for b in world.baskets))
-
-
 def basket_region(world: World, side: str) -> BasketRegion:
     return BasketRegion.from_aabb(world.baskets[SIDES.index(side)].inner_aabb)
 
@@ -248,7 +238,7 @@ class LiveTable:
         build_scene(w, state)
         self.gripper = Gripper(w.client, self.geometry)
         frame = w.render(self.render_rng(decision))
-        bodies = [b for b in w.objects if on_table(w, b)]
+        bodies = [b for b in w.objects if w.on_table(b)]
         clouds = segment_by_mask(frame, bodies)
         self._bodies = {w.objects[b].instance_id: b for b in clouds}
         return Observation(

@@ -141,14 +141,9 @@ def nearest_basket(world: World, cloud: ObjectCloud) -> BasketRegion:
 
 
 def _off_table(world: World) -> list[int]:
-    ws = world.workspace
-    lost = []
-    for body in world.objects:
-        centre = world.aabb(body).mean(axis=0)
-        if (centre[2] < world.table_top_z or np.any(centre[:2] < ws[0, :2] - 0.1)
-                or np.any(centre[:2] > ws[1, :2] + 0.1)):
-            lost.append(body)
-    return lost
+    """Objects that left the table without a grasp: fallen off it or into a basket (an object
+    pushed beyond the workspace but still on the table stays to be cleared)."""
+    return [body for body in world.objects if not world.on_table(body)]
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import median_filter
 from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.transform import Rotation
 
@@ -58,18 +59,18 @@ class EdgeSettings:
     has a wide hull and a narrow part to grasp); opening_margin_m: the execution's width margin;
     clearance_m: the fingertips' distance beyond the edge; reach_m / strip_m: how far past the
     edge and along how wide a strip the object must overhang before it is grasped (the pads,
-    38 mm long and 27 mm wide, fully on it); overhang_m: how far past the edge a push aims the
-    object's leading extent; swept_margin_m: the free margin either side of the swept path;
-    nudge_m: a further push once the leading extent reaches ``overhang_m`` while the strip is
-    still too narrow (a box that arrives corner first needs its corner further out);
-    centroid_margin_m: no push carries the footprint's centre nearer the edge than this (the
+    38 mm long and 27 mm wide, fully on it 6 mm beyond the edge); overhang_m: how far past
+    the edge a push aims the object's leading strip (``leading_strip``); swept_margin_m: the
+    free margin either side of the swept path;
+    nudge_m: the shortest push (a shorter one goes into turning the object flush with the
+    palm); centroid_margin_m: no push carries the footprint's centre nearer the edge than this (the
     object would tip over it); max_pushes: pushes before giving up."""
 
     fit_margin_m: float = 0.005
     min_solidity: float = 0.8
     opening_margin_m: float = 0.02
     clearance_m: float = 0.006
-    reach_m: float = 0.050
+    reach_m: float = 0.045
     strip_m: float = 0.045
     overhang_m: float = 0.065
     swept_margin_m: float = 0.03
@@ -156,20 +157,19 @@ def _frame(edge: TableEdge, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def push_towards(points: np.ndarray, edge: TableEdge, settings: EdgeSettings) -> SlidePlan:
-    """The next push of the cloud towards ``edge``: its leading extent carried ``overhang_m``
-    past the edge, or ``nudge_m`` further when it is there already; shortened so the
-    footprint's centre (the middle of its extent along the push: the cloud's mean leans to the
-    faces the camera sees) stays ``centroid_margin_m`` inside the edge (distance 0: no push
-    left)."""
+    """The next push of the cloud towards ``edge``: its leading strip (``leading_strip``, the
+    ``strip_m``-wide part of its leading side that lies furthest out) carried ``overhang_m`` past
+    the edge, at least ``nudge_m``; shortened so the footprint's centre (the middle of its extent
+    along the push: the cloud's mean leans to the faces the camera sees) stays
+    ``centroid_margin_m`` inside the edge (distance 0: no push left)."""
     xy = np.asarray(points, dtype=np.float64)[:, :2]
     along, across = _frame(edge, xy)
     n = np.asarray(edge.normal, dtype=np.float64)
     t = np.array([-n[1], n[0]])
     middle = 0.5 * (across.min() + across.max())
     start = along.min() * n + middle * t
-    distance = edge.offset + settings.overhang_m - along.max()
-    if distance <= 0:
-        distance = settings.nudge_m
+    distance = max(edge.offset + settings.overhang_m - leading_strip(points, edge, settings),
+                   settings.nudge_m)
     limit = edge.offset - settings.centroid_margin_m - 0.5 * float(along.min() + along.max())
     return SlidePlan(edge, start, float(np.clip(distance, 0.0, max(limit, 0.0))))
 
@@ -180,7 +180,8 @@ def plan_slide(points: np.ndarray, edges: tuple[TableEdge, ...], obstacles_xy: l
     """The shortest clear push of the cloud (N, 3) to one of ``edges``, or None when every path
     is blocked. Blocked: an obstacle box (its xy AABB, (2, 2) [min, max]) or an obstacle point
     (M, 3) lies in the swept rectangle: from the pusher's run-up behind the footprint to the
-    footprint's leading extent carried ``overhang_m`` past the edge, as wide as the footprint
+    furthest its pushes may carry its leading extent (its centre ``centroid_margin_m`` inside
+    the edge), as wide as the footprint
     or the pusher, whichever is wider, and ``swept_margin_m`` more either side; ``pusher_m``:
     the run-up (the pusher's depth and standoff) and the pusher's width."""
     settings = settings or EdgeSettings()
@@ -190,7 +191,8 @@ def plan_slide(points: np.ndarray, edges: tuple[TableEdge, ...], obstacles_xy: l
         plan = push_towards(points, edge, settings)
         along, across = _frame(edge, xy)
         middle, half = 0.5 * (across.min() + across.max()), 0.5 * pusher_m[1]
-        rect = (along.min() - pusher_m[0], along.max() + plan.distance_m,
+        furthest = edge.offset - settings.centroid_margin_m + 0.5 * (along.max() - along.min())
+        rect = (along.min() - pusher_m[0], max(furthest, along.max() + plan.distance_m),
                 min(across.min(), middle - half) - settings.swept_margin_m,
                 max(across.max(), middle + half) + settings.swept_margin_m)
         boxes = [np.array([[b[i][0], b[j][1]] for i in (0, 1) for j in (0, 1)])
@@ -215,16 +217,55 @@ def _meets(edge: TableEdge, xy: np.ndarray, rect: tuple[float, ...], every: bool
     return bool(a.max() >= lo_n and a.min() <= hi_n and c.max() >= lo_t and c.min() <= hi_t)
 
 
+PROFILE_CELL_M = 0.005
+"""Width (metres) of the cells along an edge in which ``leading_profile`` takes a cloud's lead."""
+
+
+def leading_profile(points: np.ndarray, edge: TableEdge) -> tuple[np.ndarray, np.ndarray]:
+    """The cloud's leading side towards ``edge``: the left ends of ``PROFILE_CELL_M`` cells
+    along the edge (metres, the edge's across coordinate) and, per cell, the furthest the
+    cloud reaches along the edge's normal (-inf where a cell holds no point), as the median
+    of the cell and its two neighbours (a depth pixel spans about 7 mm at the table: one
+    cell's reach can fall a pixel short of its neighbours')."""
+    along, across = _frame(edge, np.asarray(points, dtype=np.float64)[:, :2])
+    cells = np.floor((across - across.min()) / PROFILE_CELL_M).astype(np.int64)
+    lead = np.full(int(cells.max()) + 1, -np.inf)
+    np.maximum.at(lead, cells, along)
+    return across.min() + PROFILE_CELL_M * np.arange(len(lead)), median_filter(lead, 3,
+                                                                                mode="nearest")
+
+
+def _strip_cells(settings: EdgeSettings) -> int:
+    return max(1, int(np.ceil(settings.strip_m / PROFILE_CELL_M - 1e-9)))
+
+
+def leading_strip(points: np.ndarray, edge: TableEdge, settings: EdgeSettings) -> float:
+    """How far along the edge's normal (metres) the cloud reaches over the whole of its best
+    ``strip_m``-wide strip: its leading extent for an object square to the edge, less for one
+    arriving corner first (-inf for a cloud narrower than the strip)."""
+    _, lead = leading_profile(points, edge)
+    k = _strip_cells(settings)
+    if len(lead) < k:
+        return -np.inf
+    return float(np.lib.stride_tricks.sliding_window_view(lead, k).min(axis=1).max())
+
+
 def overhang_strip(points: np.ndarray, edge: TableEdge,
                    settings: EdgeSettings | None = None) -> tuple[float, float] | None:
     """The range along the edge (metres, the edge's across coordinate) where the cloud reaches
-    ``reach_m`` beyond it, when that range is at least ``strip_m`` wide; else None."""
+    ``reach_m`` beyond it without a break, when at least ``strip_m`` wide (of several, the one
+    nearest the footprint's middle); else None."""
     settings = settings or EdgeSettings()
-    along, across = _frame(edge, np.asarray(points, dtype=np.float64)[:, :2])
-    far = across[along >= edge.offset + settings.reach_m]
-    if far.size == 0 or far.max() - far.min() < settings.strip_m:
+    left, lead = leading_profile(points, edge)
+    far = np.concatenate([[False], lead >= edge.offset + settings.reach_m, [False]])
+    changes = np.flatnonzero(np.diff(far.astype(np.int8)))
+    runs = [(a, b) for a, b in zip(changes[::2], changes[1::2], strict=True)
+            if b - a >= _strip_cells(settings)]
+    if not runs:
         return None
-    return float(far.min()), float(far.max())
+    middle = 0.5 * (left[0] + left[-1] + PROFILE_CELL_M)
+    a, b = min(runs, key=lambda r: abs(left[r[0]] + 0.5 * PROFILE_CELL_M * (r[1] - r[0]) - middle))
+    return float(left[a]), float(left[b - 1] + PROFILE_CELL_M)
 
 
 @dataclass(frozen=True)

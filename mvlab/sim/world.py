@@ -131,6 +131,15 @@ class World:
         z = self.table_top_z
         return np.array([[x0, y0, z], [x1, y1, z + self.config.workspace_height]])
 
+    def on_table(self, body_id: int) -> bool:
+        """Whether a body's AABB centre lies over the table top, above it, and in no basket."""
+        lo, hi = self.aabb(body_id)
+        centre = (lo + hi) / 2
+        (cx, cy), (sx, sy) = self.config.table_center_xy, self.config.table_size_xy
+        over = abs(centre[0] - cx) <= sx / 2 and abs(centre[1] - cy) <= sy / 2
+        return bool(over and centre[2] > self.table_top_z
+                    and not any(b.contains(body_id) for b in self.baskets))
+
     def reset(self) -> None:
         """Empty the simulation and rebuild floor, table and baskets (same calls every time)."""
         c = self.client
