@@ -42,7 +42,7 @@ def oracle_picker(setup_name: str, tried: int, agreement: Counter):
     labelling = LabellingSettings(setup=setup, pixel_step=2)
     execution = GraspSettings()
 
-    def pick(world, gripper, body, cloud, basket, rng) -> PickResult:
+    def pick(world, gripper, body, cloud, basket, rng, failed=()) -> PickResult:
         frame = local_reference_frame(np.asarray(cloud.points, dtype=np.float64))
         rotations = np.array(camera_rotations(setup))
         for i, rotation in enumerate(rotations):  # face free space, as ``ours`` does

@@ -92,7 +92,7 @@ class TopDown:
 
     name = "topdown"
 
-    def decide(self, world, gripper, body, cloud, rng):
+    def decide(self, world, gripper, body, cloud, rng, skip=None):
         return decision(cloud, rng)
 
 

@@ -49,11 +49,11 @@ def boxes(box_root) -> list[ObjectSpec]:
     return urdf_object_set(box_root)
 
 
-def failing(world, gripper, body, cloud, basket, rng) -> PickResult:
+def failing(world, gripper, body, cloud, basket, rng, failed=()) -> PickResult:
     return PickResult(None, False, False, "nothing_grasped")
 
 
-def succeeding(world, gripper, body, cloud, basket, rng) -> PickResult:
+def succeeding(world, gripper, body, cloud, basket, rng, failed=()) -> PickResult:
     """Puts the object into the basket by hand."""
     world.set_pose(body, np.array([*basket.drop_xy, basket.aabb_min[2] + 0.05]),
                    np.array([0.0, 0.0, 0.0, 1.0]))
@@ -154,7 +154,7 @@ def test_the_scene_comes_to_rest_after_an_attempt(boxes):
     class IntoTheTable:
         name = "into_the_table"
 
-        def decide(self, world, gripper, body, cloud, rng):
+        def decide(self, world, gripper, body, cloud, rng, skip=None):
             # approach pointing up: the pre-grasp pose lies 8 cm under the table top
             grasp = np.array([0.45, 0.0, world.table_top_z + 0.02])
             return GraspDecision(grasp, np.array([0.0, 0.0, 0.0, 1.0]), 0.05, 1.0,
@@ -267,7 +267,7 @@ def test_ours_tries_grasps_the_table_would_back_off_last(tmp_path):
         method = make_method("ours", net=net, max_back_off_m=limit, upright_deg=None)
         found = []
 
-        def pick(world, gripper, body, cloud, basket, rng, method=method, found=found):
+        def pick(world, gripper, body, cloud, basket, rng, failed=(), method=method, found=found):
             decision = method.decide(world, gripper, body, cloud, rng)
             if decision is not None:  # where the grasp sat before any back-off
                 frame = local_reference_frame(np.asarray(cloud.points, dtype=np.float64))
@@ -401,7 +401,7 @@ def test_network_grasps_are_centred_on_the_cloud_along_their_closing_axis(tmp_pa
                              centre_jaws=centre)
         found = []
 
-        def pick(world, gripper, body, cloud, basket, rng, method=method, found=found):
+        def pick(world, gripper, body, cloud, basket, rng, failed=(), method=method, found=found):
             decision = method.decide(world, gripper, body, cloud, rng)
             if decision is not None:  # the box's centre from the pads' centre, closing axis
                 closing = Rotation.from_quat(decision.orientation).as_matrix()[:, 0]

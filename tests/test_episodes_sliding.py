@@ -21,7 +21,7 @@ class NoGrasp:
 
     name = "none"
 
-    def decide(self, world, gripper, body, cloud, rng):
+    def decide(self, world, gripper, body, cloud, rng, skip=None):
         return None
 
 

@@ -23,7 +23,11 @@ when ``make_picker`` is given slide settings (``mvlab.episodes.sliding``; the ta
 Every attempt targets one visible object (the one with the fewest failed attempts, then the
 highest cloud top) and places it into the basket nearer to it; an object that ends in the
 basket is removed from the table. A method that finds no feasible grasp fails that attempt
-(reason ``no_grasp``). Objects knocked off the table are removed and count as not cleared.
+(reason ``no_grasp``). Objects knocked off the table (or into a basket without a grasp) are
+removed and count as not cleared. The grasps that failed on an object are handed to the picker
+at its next attempts (with ``make_picker``'s retry settings, the task's ``avoid_failed``, a
+method passes over those that repeat one on an object that has not moved, whatever the method;
+the attempt records how many, ``avoided``).
 
 Determinism: the scene of round r comes from a generator seeded by (seed, scenario, r) only,
 never by the method, and the world is rebuilt from that SceneSpec, so every method starts round
@@ -41,6 +45,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mvlab.episodes.picking import NO_GRASP, Picker, PickResult, log_grasp_view
+from mvlab.grasp.retry import FailedGrasp
 from mvlab.sim.grasp_execution import BasketRegion
 from mvlab.sim.gripper import Gripper, GripperGeometry
 from mvlab.sim.holdable import holdable
@@ -194,7 +199,7 @@ def attempt_event(method: str, scenario: str, round_index: int, attempt: int,
         "reason": None if result.success else (result.reason or NO_GRASP),
         "lifted": bool(result.lifted), "image_grasp": d.image_grasp if d else None,
         "decision_ms": 1000.0 * d.seconds if d else None, "target_holdable": bool(target_holdable),
-        "slide": result.slide,
+        "slide": result.slide, "avoided": result.avoided,
     }
 
 
@@ -214,6 +219,7 @@ def run_round(picker: Picker, method: str, objects: Sequence[ObjectSpec],
             recorder.log_event("SceneSpec", {"episode": round_index, **spec.to_dict()}, t0)
         gripper = Gripper(world.client, settings.gripper)
         failures: Counter = Counter()
+        failed: dict[int, list[FailedGrasp]] = {}
         attempts: list[dict] = []
         removed = lost = consecutive = 0
         while consecutive < settings.max_failures and world.objects:
@@ -236,7 +242,8 @@ def run_round(picker: Picker, method: str, objects: Sequence[ObjectSpec],
             can_hold = holdable(world.client, target, settings.gripper, world.table_top_z)
             result = picker(world, gripper, target, clouds[target],
                             nearest_basket(world, clouds[target]),
-                            attempt_rng(seed, settings.scenario, round_index, a, 1))
+                            attempt_rng(seed, settings.scenario, round_index, a, 1),
+                            failed=failed.get(target, ()))
             event = attempt_event(method, settings.scenario, round_index, a, target_spec, result,
                                   can_hold)
             attempts.append(event)
@@ -250,6 +257,8 @@ def run_round(picker: Picker, method: str, objects: Sequence[ObjectSpec],
             else:
                 failures[target] += 1
                 consecutive += 1
+                if result.failed is not None:
+                    failed.setdefault(target, []).append(result.failed)
         off = _off_table(world)
         lost += len(off)
         unholdable = sum(not holdable(world.client, b, settings.gripper, world.table_top_z)

@@ -40,7 +40,7 @@ Methods (``make_method``):
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple, Protocol
 
@@ -59,6 +59,7 @@ from mvlab.grasp.representation import (
     upright,
     view_down,
 )
+from mvlab.grasp.retry import FailedGrasp, RetrySettings, repeats_failed, still_there
 from mvlab.models.grasp_net import GraspNet
 from mvlab.record.schemas import GRASP_QUALITY_TOPIC, GRASP_VIEW_TOPIC
 from mvlab.sim.feasibility import (
@@ -133,24 +134,33 @@ class PickResult:
     target basket; lifted: it was held at the top of the 10 cm lift (VGN's rule,
     ``GraspResult.lifted``); reason: a GraspFailure value, ``no_grasp``, or None on
     success; slide: what the slide to the table's edge did before the grasp
-    (``mvlab.episodes.sliding.Slide.to_dict``), None when there was none."""
+    (``mvlab.episodes.sliding.Slide.to_dict``), None when there was none; avoided: how many
+    earlier failed grasps on the unmoved object the method was told to pass over; failed: this
+    attempt's grasp when it failed (for the next attempt's ``failed``), else None."""
 
     decision: GraspDecision | None
     success: bool
     lifted: bool
     reason: str | None
     slide: dict | None = None
+    avoided: int = 0
+    failed: FailedGrasp | None = None
+
+
+Skip = Callable[[np.ndarray, np.ndarray], bool]
+"""Whether a method passes over a candidate (world position (3,), quaternion [x, y, z, w])."""
 
 
 class GraspMethod(Protocol):
     name: str
 
     def decide(self, world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
-               rng: np.random.Generator) -> GraspDecision | None: ...
+               rng: np.random.Generator, skip: Skip | None = None) -> GraspDecision | None: ...
 
 
-Picker = Callable[[World, Gripper, int, ObjectCloud, BasketRegion, np.random.Generator],
-                  PickResult]
+Picker = Callable[..., PickResult]
+"""(world, gripper, body, cloud, basket, rng, failed=()) -> PickResult; ``failed`` (a keyword):
+the grasps that failed on this object before (``mvlab.grasp.retry.FailedGrasp``)."""
 
 
 def log_grasp_view(recorder, decision: GraspDecision | None, t: int) -> None:
@@ -168,37 +178,49 @@ SETTLE_AFTER_S = 2.0
 
 
 def make_picker(method: GraspMethod, settings: GraspSettings | None = None,
-                slide: SlideSettings | None = None) -> Picker:
+                slide: SlideSettings | None = None, retry: RetrySettings | None = None
+                ) -> Picker:
     """decide, then execute in simulation (approach, close, lift, carry, release), then let the
     scene come to rest: an object a failed attempt knocked over would otherwise still be rolling
     when the camera takes the next decision's frame, and that grasp would aim where it was.
 
     slide (None: never): an object too wide for the stroke lying flat is first pushed to the
     table's edge and grasped there (``mvlab.episodes.sliding``), whatever the method; when the
-    push does not get it far enough, the method decides on its last observed cloud."""
+    push does not get it far enough, the method decides on its last observed cloud.
+
+    retry (None: never): the method passes over grasps that repeat one of ``failed`` on an
+    object that has not moved since (``mvlab.grasp.retry``), whatever the method."""
     settings = settings or GraspSettings()
 
     def pick(world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
-             basket: BasketRegion, rng: np.random.Generator) -> PickResult:
+             basket: BasketRegion, rng: np.random.Generator,
+             failed: Sequence[FailedGrasp] = ()) -> PickResult:
         start = time.perf_counter()
         slid = None if slide is None else slide_to_edge(world, gripper, body, cloud, rng, slide)
         if slid is not None and slid.cloud is None:
             return PickResult(None, False, False, NO_GRASP, slid.to_dict())
+        seen = cloud if slid is None else slid.cloud
+        live = []
         if slid is not None and slid.grasp is not None:  # its seconds include the pushes
             g = slid.grasp
             decision = GraspDecision(g.position, g.orientation, g.width_m, 1.0,
                                      {"setup": "edge", "index": None, "key": slid.edge}, None,
                                      time.perf_counter() - start)
         else:
-            decision = method.decide(world, gripper, body,
-                                     cloud if slid is None else slid.cloud, rng)
+            live = [] if retry is None or not failed else still_there(failed, seen.centroid,
+                                                                         retry)
+            skip = (lambda p, q: repeats_failed(p, q, live, retry)) if live else None
+            decision = method.decide(world, gripper, body, seen, rng, skip=skip)
         record = None if slid is None else slid.to_dict()
         if decision is None:
-            return PickResult(None, False, False, NO_GRASP, record)
+            return PickResult(None, False, False, NO_GRASP, record, len(live))
         result = execute_grasp(world.client, gripper, decision.position, decision.orientation,
                                decision.width_m, body, basket, settings)
         world.settle(SETTLE_AFTER_S)
-        return PickResult(decision, result.success, result.lifted, result.reason, record)
+        failure = None if result.success or seen is None else FailedGrasp(
+            np.asarray(decision.position), np.asarray(decision.orientation), seen.centroid)
+        return PickResult(decision, result.success, result.lifted, result.reason, record,
+                          len(live), failure)
 
     return pick
 
@@ -285,13 +307,14 @@ class NetworkGraspMethod:
         return 2 * beyond + (not square)
 
     def first_feasible(self, world: World, gripper: Gripper, body: int, batch: ViewBatch,
-                       order: list[int], cloud: np.ndarray, keep: np.ndarray | None = None
-                       ) -> tuple[int, FeasibleGrasp] | None:
+                       order: list[int], cloud: np.ndarray, keep: np.ndarray | None = None,
+                       skip: Skip | None = None) -> tuple[int, FeasibleGrasp] | None:
         """The first feasible grasp over the views ``order`` (indices into ``batch``), each
         view's grasps in order of quality (with the centre prior), in four passes over every
         view (``pass_of``): grasps within ``max_back_off_m`` whose contacts lie in the friction
         cone first, then those within whose contacts do not, then the same beyond the back-off
-        limit; as (view index, grasp) or None. Each view is lifted once."""
+        limit; as (view index, grasp) or None; grasps ``skip`` names are passed over. Each
+        view is lifted once."""
         lifted: dict[int, tuple[list[tuple[LiftedGrasp, int]], np.ndarray]] = {}
         for attempt_pass in range(4):
             for index in order:
@@ -303,7 +326,8 @@ class NetworkGraspMethod:
                                       for c in self.prior_order(grasps, cloud)], quality)
                 candidates, quality = lifted[index]
                 for c, tried_in in candidates:
-                    if tried_in != attempt_pass:
+                    if tried_in != attempt_pass or (
+                            skip is not None and skip(c.position, c.grasp.quaternion)):
                         continue
                     if placement_check(world.client, gripper, c.position, c.grasp.quaternion,
                                        c.grasp.width, body, self.execution, self.max_approach_up,
@@ -354,7 +378,7 @@ class ViewGraspMethod(NetworkGraspMethod):
         return order
 
     def decide(self, world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
-               rng: np.random.Generator) -> GraspDecision | None:
+               rng: np.random.Generator, skip: Skip | None = None) -> GraspDecision | None:
         start = time.perf_counter()
         try:
             frame = local_reference_frame(np.asarray(cloud.points, dtype=np.float64))
@@ -363,7 +387,8 @@ class ViewGraspMethod(NetworkGraspMethod):
         rotations, flipped, setup_name = self.rotations(frame.axes)
         batch = grasp_views(cloud.points, frame, rotations, self.projection)
         found = self.first_feasible(world, gripper, body, batch,
-                                    self.view_order(batch, rng).tolist(), cloud.points)
+                                    self.view_order(batch, rng).tolist(), cloud.points,
+                                    skip=skip)
         if found is None:
             return None
         index, grasp = found
@@ -468,7 +493,7 @@ class SceneGraspMethod(NetworkGraspMethod):
     """
 
     def decide(self, world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
-               rng: np.random.Generator) -> GraspDecision | None:
+               rng: np.random.Generator, skip: Skip | None = None) -> GraspDecision | None:
         start = time.perf_counter()
         others = segment_by_mask(world.render(rng), sorted(set(world.objects) - {body}))
         points = np.concatenate([cloud.points, *(c.points for c in others.values())])
@@ -478,7 +503,7 @@ class SceneGraspMethod(NetworkGraspMethod):
         except CloudError:
             return None
         found = self.first_feasible(world, gripper, body, batch, [0], cloud.points,
-                                    keep=target.depth[0] > 0)
+                                    keep=target.depth[0] > 0, skip=skip)
         if found is None:
             return None
         return _decision(found[1], {"setup": self.name, "index": 0, "key": "scene",
@@ -501,13 +526,15 @@ class AntipodalMethod:
     max_tries: int | None = None
 
     def decide(self, world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
-               rng: np.random.Generator) -> GraspDecision | None:
+               rng: np.random.Generator, skip: Skip | None = None) -> GraspDecision | None:
         start = time.perf_counter()
         geometry = gripper.geometry
         grasps = self.sampler(cloud.points, geometry.stroke_m, world.table_top_z,
                               geometry.fingertip_z_m, rng, self.settings)
         for grasp in grasps[: self.max_tries]:  # [:None] is every candidate
             orientation = Rotation.from_matrix(grasp.rotation).as_quat(canonical=True)
+            if skip is not None and skip(grasp.centre, orientation):
+                continue
             width = max(grasp.width, clearing_width(cloud.points, grasp.centre, orientation,
                                                     geometry))
             if placement_check(world.client, gripper, grasp.centre, orientation, width,

@@ -52,7 +52,9 @@ Event fields (JSON Schemas in ``EVENT_SCHEMAS``; ``?`` marks nullable, ``+`` ext
   width_px (the image grasp, pixels / radians), jaw_px, pixel_size_m, stroke_m; optional
   (grasp evaluation) target_holdable (``mvlab.sim.holdable`` on the target where it lay),
   slide? {edge, pushes, distance_m, grasped_at_edge} (the target was pushed to the table's
-  edge first, ``mvlab.episodes.sliding``; view.setup "edge" when it was grasped there)
+  edge first, ``mvlab.episodes.sliding``; view.setup "edge" when it was grasped there),
+  avoided (earlier failed grasps on the unmoved target the method passed over,
+  ``mvlab.grasp.retry``)
 - mvlab.SceneSpec +: seed, objects [{instance_id, category?, urdf, scale, position (metres),
   orientation_xyzw}]
 - mvlab.Episode +: episode, event (start|end|summary)
@@ -213,10 +215,12 @@ EVENT_SCHEMAS: dict[str, dict] = {
                     {"type": "null"},
                 ]
             },
+            # grasp evaluation: failed grasps on the unmoved target passed over
+            "avoided": {"type": "integer", "minimum": 0},
         },
         extra=True,
         optional=("u", "v", "angle_rad", "width_px", "jaw_px", "pixel_size_m", "stroke_m",
-                  "target_holdable", "slide"),
+                  "target_holdable", "slide", "avoided"),
     ),
     "mvlab.SceneSpec": _object(
         {

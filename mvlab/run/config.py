@@ -364,8 +364,10 @@ class GraspEvalTask:
     grasps whose jaws meet the observed outline outside a friction cone of this coefficient are
     tried after the others (null: no check; mvlab/episodes/picking.py); slide_to_edge: an
     object lying flat too wide for the stroke is pushed to the table's edge and grasped there,
-    before any method decides (mvlab/episodes/sliding.py); record_frames: log the camera frame
-    and object clouds at every decision.
+    before any method decides (mvlab/episodes/sliding.py); avoid_failed: a method passes over
+    grasps that repeat one that failed on the same object, not moved since
+    (mvlab/grasp/retry.py); record_frames: log the camera frame and object clouds at every
+    decision.
     """
 
     name: str = "grasp_eval"
@@ -387,6 +389,7 @@ class GraspEvalTask:
     centre_jaws: bool = True
     contact_mu: float | None = 0.5
     slide_to_edge: bool = True
+    avoid_failed: bool = True
     record_frames: bool = True
     progress: bool = True
 

@@ -145,6 +145,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     from mvlab.episodes.grasp_eval import run_round, summarize
     from mvlab.episodes.picking import ANALYTIC, make_picker
     from mvlab.episodes.sliding import SlideSettings
+    from mvlab.grasp.retry import RetrySettings
     from mvlab.run.grasping import grasp_settings
 
     names = method_names(cfg.task.method)
@@ -166,7 +167,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
                                     "digest": file_digest(cfg.grasp_scene_checkpoint)[:12]}
     for k, name in enumerate(names):
         slide = SlideSettings() if cfg.task.slide_to_edge else None
-        picker = make_picker(methods[name], grasp_settings(cfg), slide)
+        retry = RetrySettings() if cfg.task.avoid_failed else None
+        picker = make_picker(methods[name], grasp_settings(cfg), slide, retry)
         start = time.perf_counter()
         attempts, ends = [], []
         for r in progress_bar(range(rounds), desc=f"{name} {settings.scenario}", unit="round",
