@@ -73,6 +73,9 @@ def test_the_push_goes_to_the_nearest_clear_edge_square_to_it():
     behind = box_cloud((0.86, 0.0), (0.04, 0.04, 0.05))
     assert plan_slide(cloud, EDGES, sides, np.concatenate([behind, blocker]), (0.12, 0.17),
                       settings) is None
+    # a basket the box leans on from the side blocks nothing ahead of it or behind it
+    leaned_on = [np.array([[0.62, -0.30], [0.78, -0.075]])]
+    assert plan_slide(cloud, EDGES, leaned_on, None, (0.12, 0.17), settings).edge.name == "+x"
     # without the side walls the +y edge is clear too, and further than +x
     assert plan_slide(cloud, EDGES, [], None, (0.12, 0.17), settings).edge.name == "+x"
 

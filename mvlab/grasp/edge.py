@@ -73,7 +73,7 @@ class EdgeSettings:
     reach_m: float = 0.045
     strip_m: float = 0.045
     overhang_m: float = 0.065
-    swept_margin_m: float = 0.03
+    swept_margin_m: float = 0.02
     nudge_m: float = 0.015
     centroid_margin_m: float = 0.02
     max_pushes: int = 6
@@ -179,28 +179,30 @@ def plan_slide(points: np.ndarray, edges: tuple[TableEdge, ...], obstacles_xy: l
                settings: EdgeSettings | None = None) -> SlidePlan | None:
     """The shortest clear push of the cloud (N, 3) to one of ``edges``, or None when every path
     is blocked. Blocked: an obstacle box (its xy AABB, (2, 2) [min, max]) or an obstacle point
-    (M, 3) lies in the swept rectangle: from the pusher's run-up behind the footprint to the
-    furthest its pushes may carry its leading extent (its centre ``centroid_margin_m`` inside
-    the edge), as wide as the footprint
-    or the pusher, whichever is wider, and ``swept_margin_m`` more either side; ``pusher_m``:
-    the run-up (the pusher's depth and standoff) and the pusher's width."""
+    (M, 3) lies, ``swept_margin_m`` widened either side, ahead of the footprint (from its
+    leading extent to the furthest its pushes may carry it: its centre ``centroid_margin_m``
+    inside the edge; as wide as the footprint) or in the pusher's run-up behind it (as wide as
+    the pusher); ``pusher_m``: the run-up (the pusher's depth and standoff) and the pusher's
+    width. What touches the footprint where it lies already (a basket it leans on) blocks only
+    what lies ahead of it or behind it."""
     settings = settings or EdgeSettings()
     xy = np.asarray(points, dtype=np.float64)[:, :2]
+    boxes = [np.array([[b[i][0], b[j][1]] for i in (0, 1) for j in (0, 1)])
+             for b in obstacles_xy]
     best: SlidePlan | None = None
     for edge in edges:
         plan = push_towards(points, edge, settings)
         along, across = _frame(edge, xy)
         middle, half = 0.5 * (across.min() + across.max()), 0.5 * pusher_m[1]
         furthest = edge.offset - settings.centroid_margin_m + 0.5 * (along.max() - along.min())
-        rect = (along.min() - pusher_m[0], max(furthest, along.max() + plan.distance_m),
-                min(across.min(), middle - half) - settings.swept_margin_m,
-                max(across.max(), middle + half) + settings.swept_margin_m)
-        boxes = [np.array([[b[i][0], b[j][1]] for i in (0, 1) for j in (0, 1)])
-                 for b in obstacles_xy]
-        blocked = any(_meets(edge, c, rect, every=False) for c in boxes)
+        m = settings.swept_margin_m
+        ahead = (along.max(), max(furthest, along.max() + plan.distance_m),
+                 across.min() - m, across.max() + m)
+        run_up = (along.min() - pusher_m[0], along.min(), middle - half - m, middle + half + m)
+        blocked = any(_meets(edge, c, r, every=False) for c in boxes for r in (ahead, run_up))
         if obstacle_points is not None and len(obstacle_points):
-            blocked = blocked or _meets(edge, np.asarray(obstacle_points)[:, :2], rect,
-                                        every=True)
+            others = np.asarray(obstacle_points)[:, :2]
+            blocked = blocked or any(_meets(edge, others, r, every=True) for r in (ahead, run_up))
         if not blocked and (best is None or plan.distance_m < best.distance_m):
             best = plan
     return best
