@@ -200,15 +200,15 @@ def make_picker(method: GraspMethod, settings: GraspSettings | None = None,
         if slid is not None and slid.cloud is None:
             return PickResult(None, False, False, NO_GRASP, slid.to_dict())
         seen = cloud if slid is None else slid.cloud
-        live = []
-        if slid is not None and slid.grasp is not None:  # its seconds include the pushes
+        at_edge = slid is not None and slid.grasp is not None
+        live = ([] if at_edge or retry is None or not failed
+                else still_there(failed, seen.centroid, retry))
+        if at_edge:  # its seconds include the pushes
             g = slid.grasp
             decision = GraspDecision(g.position, g.orientation, g.width_m, 1.0,
                                      {"setup": "edge", "index": None, "key": slid.edge}, None,
                                      time.perf_counter() - start)
         else:
-            live = [] if retry is None or not failed else still_there(failed, seen.centroid,
-                                                                         retry)
             skip = (lambda p, q: repeats_failed(p, q, live, retry)) if live else None
             decision = method.decide(world, gripper, body, seen, rng, skip=skip)
         record = None if slid is None else slid.to_dict()
