@@ -30,6 +30,7 @@ from scipy.ndimage import median_filter
 from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.transform import Rotation
 
+from mvlab.bounds import require_non_negative
 from mvlab.sim.gripper import GripperGeometry
 
 
@@ -79,11 +80,9 @@ class EdgeSettings:
     max_pushes: int = 6
 
     def __post_init__(self) -> None:
-        for name in ("fit_margin_m", "opening_margin_m", "clearance_m", "reach_m", "strip_m",
-                     "overhang_m", "swept_margin_m", "nudge_m", "centroid_margin_m",
-                     "min_solidity"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"EdgeSettings.{name} must be >= 0, got {getattr(self, name)}")
+        require_non_negative(self, "fit_margin_m", "opening_margin_m", "clearance_m", "reach_m",
+                             "strip_m", "overhang_m", "swept_margin_m", "nudge_m",
+                             "centroid_margin_m", "min_solidity")
         if self.overhang_m < self.reach_m:
             raise ValueError(f"EdgeSettings: overhang_m ({self.overhang_m}) must be at least "
                              f"reach_m ({self.reach_m})")

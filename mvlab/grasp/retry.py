@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from mvlab.bounds import require_positive
+
 
 @dataclass(frozen=True)
 class RetrySettings:
@@ -30,9 +32,7 @@ class RetrySettings:
     moved_m: float = 0.01
 
     def __post_init__(self) -> None:
-        for name in ("position_m", "angle_deg", "moved_m"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"RetrySettings.{name} must be > 0, got {getattr(self, name)}")
+        require_positive(self, "position_m", "angle_deg", "moved_m")
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from mvlab.bounds import require_non_negative, require_positive
 from mvlab.sim.gripper import GripperGeometry
 
 MAX_RAYS_PER_BATCH = 16_000
@@ -61,13 +62,9 @@ class AnalyticSettings:
     com_scale_m: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("mu", "contact_band_m", "pregrasp_distance_m", "max_com_distance_m",
-                     "com_scale_m"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"AnalyticSettings.{name} must be > 0, got {getattr(self, name)}")
-        if self.width_margin_m < 0:
-            raise ValueError(f"AnalyticSettings.width_margin_m must be >= 0, "
-                             f"got {self.width_margin_m}")
+        require_positive(self, "mu", "contact_band_m", "pregrasp_distance_m",
+                         "max_com_distance_m", "com_scale_m")
+        require_non_negative(self, "width_margin_m")
         if not 0 <= self.fit_margin_m <= self.width_margin_m:
             raise ValueError(f"AnalyticSettings.fit_margin_m must be in [0, width_margin_m = "
                              f"{self.width_margin_m}], got {self.fit_margin_m}")

@@ -14,6 +14,7 @@ from enum import StrEnum
 import numpy as np
 import pybullet as p
 
+from mvlab.bounds import require_non_negative, require_positive
 from mvlab.sim.gripper import Gripper
 
 # Steps the fingers get to start moving before a stall (speed below the threshold) ends closing.
@@ -110,15 +111,11 @@ class GraspSettings:
     hold_check_interval_steps: int = 8
 
     def __post_init__(self) -> None:
-        positive = ("pregrasp_distance_m", "approach_speed_m_s", "grip_force_n", "close_time_s",
-                    "transport_speed_m_s", "settle_time_s", "settle_speed_m_s")
-        non_negative = ("grasp_depth_m", "width_margin_m", "lift_height_m", "drop_clearance_m")
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise ValueError(f"GraspSettings.{name} must be > 0, got {getattr(self, name)}")
-        for name in non_negative:
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"GraspSettings.{name} must be >= 0, got {getattr(self, name)}")
+        require_positive(self, "pregrasp_distance_m", "approach_speed_m_s", "grip_force_n",
+                         "close_time_s", "transport_speed_m_s", "settle_time_s",
+                         "settle_speed_m_s")
+        require_non_negative(self, "grasp_depth_m", "width_margin_m", "lift_height_m",
+                             "drop_clearance_m")
         if self.hold_check_interval_steps < 1:
             raise ValueError("GraspSettings.hold_check_interval_steps must be >= 1, "
                              f"got {self.hold_check_interval_steps}")
@@ -320,9 +317,7 @@ class LiftSettings:
     hold_time_s: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("lift_height_m", "shake_m", "hold_time_s"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"LiftSettings.{name} must be > 0, got {getattr(self, name)}")
+        require_positive(self, "lift_height_m", "shake_m", "hold_time_s")
 
 
 def lift_test(client: int, gripper: Gripper, position: np.ndarray, orientation: np.ndarray,

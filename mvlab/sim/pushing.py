@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from mvlab.bounds import require_positive
 from mvlab.sim.grasp_execution import Clock, min_jerk_path
 from mvlab.sim.gripper import Gripper
 
@@ -32,9 +33,7 @@ class PushSettings:
     lift_m: float = 0.2
 
     def __post_init__(self) -> None:
-        for name in ("clearance_m", "standoff_m", "speed_m_s", "draw_back_m", "lift_m"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"PushSettings.{name} must be > 0, got {getattr(self, name)}")
+        require_positive(self, "clearance_m", "standoff_m", "speed_m_s", "draw_back_m", "lift_m")
 
 
 def palm_orientation(direction_xy: np.ndarray) -> np.ndarray:
