@@ -1,8 +1,9 @@
 """A one-machine Ray cluster on the loopback address, to run ``hydra/launcher=ray`` sweeps on.
 
 ``ray start --head --block`` in a process group of its own, bound to 127.0.0.1 (Ray otherwise
-binds the machine's network address), with a fresh authentication token, usage statistics off
-and task workers at the normal priority (:data:`HEAD_ENV`). Stopping it ends that process group
+binds the machine's network address), with a fresh authentication token, usage statistics off,
+task workers at the normal priority (:data:`HEAD_ENV`) and no autoscaler or log monitor
+(:data:`LEAN_HEAD`). Stopping it ends that process group
 only: ``ray stop`` would end every Ray process of the user on the machine, other people's
 clusters included.
 """
@@ -28,6 +29,11 @@ LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABL
 # machine with anything else running they get a sliver of a core: the jobs are this cluster's
 # work, run them at the normal priority (bench/sweep.py: 1.49x -> 1.77x with 2 workers)
 HEAD_ENV = {"RAY_worker_niceness": "0"}
+# Head processes a fixed one-machine cluster does without, for the CPU they take from its jobs:
+# the autoscaler's monitor (nothing to scale) and the log monitor (it streams workers' output to
+# drivers; each job writes its own app.log, and failures come back in its summary.json and
+# through ray.get). bench/sweep.py-style A/B, 8 jobs x 3 rounds, median wall 40.0 -> 39.0 s.
+LEAN_HEAD = ("--no-monitor", "--include-log-monitor=false")
 
 
 def free_port() -> int:
@@ -70,7 +76,7 @@ def _cluster(cwd: Path, temp_dir: Path, num_cpus: int,
     log_path = temp_dir / "head.log"
     command = [str(ray_cli), "start", "--head", "--block", f"--port={port}",
                f"--num-cpus={num_cpus}", "--num-gpus=0", "--include-dashboard=false",
-               "--disable-usage-stats", f"--temp-dir={temp_dir}"]
+               "--disable-usage-stats", f"--temp-dir={temp_dir}", *LEAN_HEAD]
     full_env = {**os.environ, **env, **HEAD_ENV}
     full_env.pop("RAY_ADDRESS")  # the head must start a cluster, not join one
     with open(log_path, "wb") as log:
