@@ -4,7 +4,8 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.mvlab-installed
 
-.PHONY: run test bench lint clean-venv grasp-model recognition-table grasp-table paper report
+.PHONY: run test bench lint clean-venv grasp-model recognition-table grasp-table paper \
+	paper-recognition paper-grasp report
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "mvlab needs Python >= 3.11, found " + sys.version'
@@ -123,6 +124,8 @@ recognition-table: $(STAMP)
 # One torch thread per job where a job gets one core (joblib's 2 workers, Ray's num_cpus=1).
 # The encoder sweep lists Lite2 and the three-network stack first: its first two jobs then
 # encode with different networks at once (a stack's part another job is computing waits for it).
+# Its two halves run alone too: paper-recognition (several hours on 2 cores), paper-grasp (the
+# grasp grid, about 45 minutes on 2 cores).
 LAUNCHER ?= joblib
 LAUNCH_ARGS_joblib := hydra.launcher.n_jobs=2 torch_threads=1
 LAUNCH_ARGS_ray := hydra.launcher.ray.init.address=auto torch_threads=1
@@ -133,7 +136,9 @@ SWEEP = $(BIN)/mvlab -m hydra/launcher=$(LAUNCHER) $(LAUNCH_ARGS) resume=true \
 TUNED := views=sphere modality=rgb modality.sharpen=6 task.alpha=1e-12
 PAPER_GRASP := task=grasp_eval task.progress=false torch_threads=1 \
 	task.object_root=$(abspath $(CURDIR)/../shared/ycb)
-paper: $(STAMP)
+paper: paper-recognition paper-grasp
+
+paper-recognition: $(STAMP)
 	$(SWEEP) task=open_ended $(SETUPS) hydra.sweep.dir=$(PAPER)/recognition/learned
 	$(SWEEP) task=open_ended views=sphere modality=rgb \
 		modality.rgb_encoder=efficientnet_lite2,$(STACK3),$(STACK) \
@@ -159,14 +164,16 @@ paper: $(STAMP)
 		hydra.sweep.dir=$(PAPER)/recognition/offline-depth-alpha
 	$(SWEEP) task=offline_cv $(TUNED) modality.rgb_encoder=$(STACK3) \
 		hydra.sweep.dir=$(PAPER)/recognition/offline-stack3
+	$(BIN)/python -m analysis.open_ended_table $(PAPER)/recognition -o $(PAPER)/open_ended.md
+	$(BIN)/python -m analysis.offline_table $(PAPER)/recognition -o $(PAPER)/offline.md
+
+paper-grasp: $(STAMP)
 	$(SWEEP) $(PAPER_GRASP) task.method=$(GRASP_METHODS) task.scenario=isolated,pile,packed,clutter \
 		hydra.sweep.dir=$(PAPER)/grasp/table
 	$(SWEEP) $(PAPER_GRASP) task.method=$(GRASP_METHODS) task.scenario=isolated seed=1 \
 		hydra.sweep.dir=$(PAPER)/grasp/isolated-seed1
 	$(SWEEP) $(PAPER_GRASP) task.object_set=library_heldout task.rounds=1 \
 		task.method=ours,ours_steepest,antipodal seed=0,1 hydra.sweep.dir=$(PAPER)/grasp/library-heldout
-	$(BIN)/python -m analysis.open_ended_table $(PAPER)/recognition -o $(PAPER)/open_ended.md
-	$(BIN)/python -m analysis.offline_table $(PAPER)/recognition -o $(PAPER)/offline.md
 	$(BIN)/python -m analysis.grasp_table $(PAPER)/grasp -o $(PAPER)/grasp.md
 
 # The README's results blocks (<!-- report:NAME --> ... <!-- /report:NAME -->) and the figures in
