@@ -67,10 +67,12 @@ def _attempt_on_box(half: tuple[float, float, float], grasp: np.ndarray, centre:
 
 def test_an_off_centre_grasp_on_a_box_near_the_stroke_holds_once_centred():
     # 12 cm wide: 3 cm off centre the fingers would need 18 cm, more than the 14 cm stroke, so
-    # one lands on the box; centred, 12 cm and the 2 cm margin fit
+    # one lands on the box (and presses it, touching, until the lift: at the 2F-140's closing
+    # speed it fails there, at the unlimited speed it touched too little to count as grasped);
+    # centred, 12 cm and the 2 cm margin fit
     half = (0.06, 0.03, 0.03)
     off = np.array([0.03, 0.0, 0.03])
-    assert _attempt_on_box(half, off, centre=False).reason == "nothing_grasped"
+    assert not _attempt_on_box(half, off, centre=False).success
     assert _attempt_on_box(half, off, centre=True).success
 
 

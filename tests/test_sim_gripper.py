@@ -11,6 +11,7 @@ from mvlab.sim.grasp_execution import (
     BasketRegion,
     GraspFailure,
     GraspSettings,
+    PickSettings,
     execute_grasp,
     object_aabb,
 )
@@ -290,3 +291,42 @@ def test_release_passes_over_what_the_basket_already_holds(world, filled):
     moved = _pick_beside(client, basket, (0.03, 0.03, 0.10), (0.0, 0.42, 0.11), 0.3, 120,
                          fill_z=(lambda top: top) if filled else None)
     assert (moved < 0.002) if filled else (moved > 0.05), moved
+
+
+@pytest.mark.parametrize("speed", [None, 0.125])
+def test_fingers_close_no_faster_than_the_set_speed(world, speed):
+    client, _ = world
+    gripper = Gripper(client)
+    gripper.teleport(np.array([0.0, 0.0, 0.5]), TOP_DOWN, gripper.geometry.stroke_m)
+    gripper.command_width(0.0, 40.0, speed)
+    fastest = 0.0
+    for _ in range(120):
+        p.stepSimulation(physicsClientId=client)
+        fastest = max(fastest, gripper.finger_speed())
+    if speed is None:  # the 40 N drive alone
+        assert fastest > 1.0
+    else:
+        assert 0.9 * speed < fastest <= 1.01 * speed
+
+
+def test_a_slow_close_pushes_a_neighbour_the_finger_clips_less_far():
+    """A light cube beside the target, at the edge of the -X finger's path (the pad spans
+    |y| <= 13.5 mm): the 2F-140's closing speed (the pick default) nudges it, the unlimited
+    drive knocks it away; the grasp succeeds both ways."""
+    moved = {}
+    for speed in (None, 0.125):
+        client, basket = _world()
+        try:
+            target = _box(client, (0.02, 0.02, 0.03), (0.0, 0.0, 0.03), 0.1)
+            neighbour = _box(client, (0.012, 0.012, 0.012), (-0.045, 0.022, 0.012), 0.02)
+            _settle(client)
+            start = np.mean(object_aabb(client, neighbour), axis=0)
+            result = execute_grasp(client, Gripper(client), np.array([0.0, 0.0, 0.03]),
+                                   TOP_DOWN, 0.10, target, basket,
+                                   pick=PickSettings(close_speed_m_s=speed))
+            assert result.success, (speed, result)
+            moved[speed] = float(np.linalg.norm(
+                np.mean(object_aabb(client, neighbour), axis=0) - start))
+        finally:
+            p.disconnect(physicsClientId=client)
+    assert moved[None] > 0.05 and moved[0.125] < 0.03, moved

@@ -69,7 +69,7 @@ from mvlab.sim.feasibility import (
     contacts_antipodal,
     placement_check,
 )
-from mvlab.sim.grasp_execution import BasketRegion, CarrySettings, GraspSettings, execute_grasp
+from mvlab.sim.grasp_execution import BasketRegion, GraspSettings, PickSettings, execute_grasp
 from mvlab.sim.gripper import Gripper, clear_of_floor
 from mvlab.sim.perception import ObjectCloud, segment_by_mask
 from mvlab.sim.world import World
@@ -179,7 +179,7 @@ SETTLE_AFTER_S = 2.0
 
 def make_picker(method: GraspMethod, settings: GraspSettings | None = None,
                 slide: SlideSettings | None = None, retry: RetrySettings | None = None,
-                carry: CarrySettings | None = None) -> Picker:
+                pick_settings: PickSettings | None = None) -> Picker:
     """decide, then execute in simulation (approach, close, lift, carry, release), then let the
     scene come to rest: an object a failed attempt knocked over would otherwise still be rolling
     when the camera takes the next decision's frame, and that grasp would aim where it was.
@@ -191,11 +191,12 @@ def make_picker(method: GraspMethod, settings: GraspSettings | None = None,
     retry (None: never): the method passes over grasps that repeat one of ``failed`` on an
     object that has not moved since (``mvlab.grasp.retry``), whatever the method.
 
-    carry (None: the defaults): how the held object is carried into the basket
-    (``mvlab.sim.grasp_execution.CarrySettings``); every carry clears the tallest other object
-    on the table and releases where the basket's contents are lowest (``basket_drop``)."""
+    pick_settings (None: the defaults): how the fingers close and the held object is carried
+    into the basket (``mvlab.sim.grasp_execution.PickSettings``); every carry clears the
+    tallest other object on the table and releases where the basket's contents are lowest
+    (``basket_drop``)."""
     settings = settings or GraspSettings()
-    carry = carry or CarrySettings()
+    pick_settings = pick_settings or PickSettings()
 
     def pick(world: World, gripper: Gripper, body: int, cloud: ObjectCloud,
              basket: BasketRegion, rng: np.random.Generator,
@@ -222,7 +223,7 @@ def make_picker(method: GraspMethod, settings: GraspSettings | None = None,
         clear_z = max((z for z in (table_z, contents_z) if z is not None), default=None)
         result = execute_grasp(world.client, gripper, decision.position, decision.orientation,
                                decision.width_m, body, basket, settings, clear_z=clear_z,
-                               carry=carry, fill_z=fill_z, drop_xy=drop_xy)
+                               pick=pick_settings, fill_z=fill_z, drop_xy=drop_xy)
         world.settle(SETTLE_AFTER_S)
         return PickResult(decision, result.success, result.lifted, result.reason, record,
                           live, None if result.success or seen is None

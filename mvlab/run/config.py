@@ -118,12 +118,15 @@ class GripperConfig:
     stroke_m: largest opening (the paper's Robotiq 2F-140: 0.14); grasp_depth_m: how far past
     the nearest visible surface (along the approach) the pads' centre goes, so the pads close
     across the object rather than on its rim; grip_force_n: the force (newtons) each finger
-    squeezes with.
+    squeezes with; close_speed_m_s: each finger's top speed (m/s) while closing in a pick
+    (grasp_eval, clear_table; the 2F-140 closes at up to 250 mm/s, both fingers together; null:
+    as fast as the grip force drives a finger, about 1.7 m/s, as grasp_data's lift tests close).
     """
 
     stroke_m: float = 0.14
     grasp_depth_m: float = 0.03
     grip_force_n: float = 40.0
+    close_speed_m_s: float | None = 0.125
 
 
 @dataclass

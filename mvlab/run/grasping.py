@@ -12,7 +12,7 @@ from dataclasses import asdict, replace
 
 from omegaconf import DictConfig
 
-from mvlab.sim.grasp_execution import GraspSettings
+from mvlab.sim.grasp_execution import GraspSettings, PickSettings
 from mvlab.sim.gripper import GripperGeometry
 from mvlab.sim.physics import ObjectPhysics
 from mvlab.sim.world import WorldConfig
@@ -29,6 +29,13 @@ def grasp_settings(cfg: DictConfig) -> GraspSettings:
     gripper = cfg.sim.gripper
     return GraspSettings(grasp_depth_m=float(gripper.grasp_depth_m),
                          grip_force_n=float(gripper.grip_force_n))
+
+
+def pick_settings(cfg: DictConfig) -> PickSettings:
+    """PickSettings with ``cfg.sim.gripper.close_speed_m_s`` (metres per second per finger,
+    null: unlimited): how grasp_eval and clear_table close (grasp_data's lift tests do not)."""
+    speed = cfg.sim.gripper.close_speed_m_s
+    return PickSettings(close_speed_m_s=None if speed is None else float(speed))
 
 
 def object_physics(cfg: DictConfig) -> ObjectPhysics:

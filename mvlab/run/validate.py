@@ -235,6 +235,9 @@ def check_sim(cfg: DictConfig) -> None:
         if not value_of(cfg, key) > 0:
             raise SettingsError(key, value_of(cfg, key), "must be > 0")
     at_least(cfg, "sim.gripper.grasp_depth_m", 0)
+    speed = value_of(cfg, "sim.gripper.close_speed_m_s")
+    if speed is not None and not speed > 0:
+        raise SettingsError("sim.gripper.close_speed_m_s", speed, "must be null or > 0")
     at_least(cfg, "sim.physics.lateral_friction", 0)
 
 

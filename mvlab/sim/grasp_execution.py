@@ -122,10 +122,17 @@ class GraspSettings:
 
 
 @dataclass(frozen=True)
-class CarrySettings:
-    """How a pick carries the held object into the basket, beyond ``GraspSettings`` (kept apart:
-    the grasp labels' lift tests do not carry, and their settings, hashed, stay as they were).
+class PickSettings:
+    """How a pick closes on the object and carries it into the basket, beyond ``GraspSettings``
+    (kept apart: the grasp labels' lift tests close unlimited and do not carry, and their
+    settings, hashed, stay as they were).
 
+    close_speed_m_s: each finger's top speed while closing (metres per second; None: as fast
+    as the grip force drives it, about 1.7 m/s). 0.125: the Robotiq 2F-140 closes at 30-250
+    mm/s, both fingers together. Once the fingers stall the limit is lifted, so they keep up
+    with an object that shifts in the pads (held to the limit, a finger lags behind it and the
+    grip is lost). A finger at 1.7 m/s throws what it strikes: in clutter, neighbours of the
+    target flew off the table (grasp_eval clutter seed 1 round 7).
     steady_s: above the basket, the most seconds the held object gets to stop swinging in the
     pads (its speed below ``GraspSettings.settle_speed_m_s``) before its centre is seen again
     and brought over the release point, then released (0: released on arrival; a long object
@@ -133,10 +140,13 @@ class CarrySettings:
     put it).
     """
 
+    close_speed_m_s: float | None = 0.125
     steady_s: float = 1.0
 
     def __post_init__(self) -> None:
         require_non_negative(self, "steady_s")
+        if self.close_speed_m_s is not None:
+            require_positive(self, "close_speed_m_s")
 
 
 @dataclass(frozen=True)
@@ -209,7 +219,7 @@ def object_aabb(client: int, object_id: int) -> tuple[np.ndarray, np.ndarray]:
 def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientation: np.ndarray,
                   width_m: float, object_id: int, basket: BasketRegion,
                   settings: GraspSettings | None = None, clear_z: float | None = None,
-                  carry: CarrySettings | None = None, fill_z: float | None = None,
+                  pick: PickSettings | None = None, fill_z: float | None = None,
                   drop_xy: np.ndarray | None = None) -> GraspResult:
     """Attempt a grasp at a grasp-frame pose (metres, quaternion [x, y, z, w]) and opening.
 
@@ -221,10 +231,10 @@ def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientati
     whatever else stands on the table; None: the rim only), then comes down above the basket
     to drop_clearance_m over its rim, or over fill_z (world z, metres: the top of what already
     lies in the basket there), to release the object's centre over drop_xy (world xy, metres;
-    None: the basket's centre; ``CarrySettings``: default ones when None).
+    None: the basket's centre; ``PickSettings``: default ones when None).
     """
     settings = settings or GraspSettings()
-    carry = carry or CarrySettings()
+    pick = pick or PickSettings()
     pos, orn = _validate_pose(position, orientation)
     if not np.isfinite(width_m) or width_m < 0:
         raise ValueError(f"grasp width_m must be finite and >= 0 metres, got {width_m}")
@@ -236,7 +246,7 @@ def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientati
     progress = {"lifted": False}
     try:
         reason = _run_attempt(clock, gripper, pos, orn, open_width, object_id, basket, settings,
-                              carry, progress, clear_z, fill_z,
+                              pick, progress, clear_z, fill_z,
                               basket.drop_xy if drop_xy is None else np.asarray(drop_xy, float))
     finally:
         gripper.park()
@@ -249,7 +259,7 @@ def execute_grasp(client: int, gripper: Gripper, position: np.ndarray, orientati
 
 def _run_attempt(clock: Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarray,
                  open_width: float, object_id: int, basket: BasketRegion,
-                 settings: GraspSettings, carry: CarrySettings, progress: dict,
+                 settings: GraspSettings, pick: PickSettings, progress: dict,
                  clear_z: float | None, fill_z: float | None, drop_xy: np.ndarray
                  ) -> GraspFailure | None:
     """Run the attempt's phases; the failure, None on success; progress["lifted"] is set
@@ -268,7 +278,7 @@ def _run_attempt(clock: Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarra
         if gripper.bodies_in_contact() - {object_id}:
             return GraspFailure.COLLISION_ON_APPROACH
 
-    if not _close(clock, gripper, object_id, settings):
+    if not _close(clock, gripper, object_id, settings, pick.close_speed_m_s):
         return GraspFailure.NOTHING_GRASPED
 
     lift_top = pos + np.array([0.0, 0.0, settings.lift_height_m])
@@ -287,8 +297,8 @@ def _run_attempt(clock: Clock, gripper: Gripper, pos: np.ndarray, orn: np.ndarra
     for a, b in ((lift_top, above_lift), (above_lift, above_basket), (above_basket, release)):
         if not _carry(clock, gripper, a, b, orn, object_id, settings):
             return _dropped(clock, gripper, object_id, basket, settings)
-    if carry.steady_s > 0:
-        if not _steady(clock, gripper, object_id, settings, carry.steady_s):
+    if pick.steady_s > 0:
+        if not _steady(clock, gripper, object_id, settings, pick.steady_s):
             return _dropped(clock, gripper, object_id, basket, settings)
         centre_xy = np.mean(object_aabb(client, object_id), axis=0)[:2]
         over_centre = release + np.array([*(drop_xy - centre_xy), 0.0])
@@ -327,13 +337,19 @@ def held_offset_xy(client: int, object_id: int, grasp_position: np.ndarray) -> n
     return np.mean(object_aabb(client, object_id), axis=0)[:2] - np.asarray(grasp_position)[:2]
 
 
-def _close(clock: Clock, gripper: Gripper, object_id: int, settings: GraspSettings) -> bool:
-    """Close with the force limit until the fingers stall; whether both touch the object."""
-    gripper.command_width(0.0, settings.grip_force_n)
-    for i in range(clock.n_steps(settings.close_time_s)):
+def _close(clock: Clock, gripper: Gripper, object_id: int, settings: GraspSettings,
+           speed_m_s: float | None = None) -> bool:
+    """Close with the force limit (and at most speed_m_s per finger: close_time_s is then
+    extended by the time the fingers need to travel the opening at that speed) until the
+    fingers stall, then hold with the force limit alone; whether both touch the object."""
+    gripper.command_width(0.0, settings.grip_force_n, speed_m_s)
+    travel_s = 0.0 if speed_m_s is None else gripper.width() / 2 / speed_m_s
+    for i in range(clock.n_steps(settings.close_time_s + travel_s)):
         clock.step()
         if i >= MIN_CLOSE_STEPS and gripper.finger_speed() < settings.close_stall_speed_m_s:
             break
+    if speed_m_s is not None:
+        gripper.command_width(0.0, settings.grip_force_n)
     return all(gripper.fingers_touching(object_id))
 
 

@@ -23,6 +23,8 @@ import pybullet as p
 PAD_FRICTION = 1.0
 PALM_MASS_KG = 0.8
 FINGER_MASS_KG = 0.05
+# a finger speed limit no finger reaches (pybullet's position motor needs one)
+UNLIMITED_SPEED_M_S = 1e3
 
 
 @dataclass(frozen=True)
@@ -208,11 +210,15 @@ class Gripper:
                            jointChildFrameOrientation=list(map(float, orientation)),
                            maxForce=self.max_force_n, physicsClientId=self.client)
 
-    def command_width(self, width_m: float, force_n: float) -> None:
-        """Drive both fingers towards an opening (metres), each pushing with at most force_n."""
+    def command_width(self, width_m: float, force_n: float,
+                      speed_m_s: float | None = None) -> None:
+        """Drive both fingers towards an opening (metres), each pushing with at most force_n and,
+        where speed_m_s is given, moving at most that fast (metres per second; None: as fast
+        as the force drives the finger's mass, about 1.7 m/s at 40 N)."""
         half = self.geometry.clamp_width(width_m) / 2
-        p.setJointMotorControlArray(self.body_id, list(self.finger_links), p.POSITION_CONTROL,
-                                    targetPositions=[half, half], forces=[force_n, force_n],
+        for link in self.finger_links:
+            p.setJointMotorControl2(self.body_id, link, p.POSITION_CONTROL, targetPosition=half,
+                                    force=force_n, maxVelocity=speed_m_s or UNLIMITED_SPEED_M_S,
                                     physicsClientId=self.client)
 
     def width(self) -> float:

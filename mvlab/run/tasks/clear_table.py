@@ -165,7 +165,13 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     from mvlab.episodes.picking import make_picker
     from mvlab.grasp.retry import RetrySettings
     from mvlab.learn import CategoryModel
-    from mvlab.run.grasping import grasp_method, grasp_settings, gripper_geometry, world_config
+    from mvlab.run.grasping import (
+        grasp_method,
+        grasp_settings,
+        gripper_geometry,
+        pick_settings,
+        world_config,
+    )
     from mvlab.sim.world import World
     from mvlab.views import viewpoint_setup
 
@@ -191,7 +197,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
             raise ValueError(f"source.path={cfg.source.path}: {len(replayed)} recorded rounds, "
                              f"task.rounds={t.rounds}")
     retry = RetrySettings() if t.avoid_failed else None
-    picker = make_picker(method, grasp_settings(cfg), retry=retry)
+    picker = make_picker(method, grasp_settings(cfg), retry=retry,
+                         pick_settings=pick_settings(cfg))
     rows = []
     with World(world_config(cfg)) as world:
         intr = world.config.intrinsics

@@ -146,7 +146,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     from mvlab.episodes.picking import ANALYTIC, make_picker
     from mvlab.episodes.sliding import SlideSettings
     from mvlab.grasp.retry import RetrySettings
-    from mvlab.run.grasping import grasp_settings
+    from mvlab.run.grasping import grasp_settings, pick_settings
 
     names = method_names(cfg.task.method)
     settings = eval_settings(cfg)
@@ -168,7 +168,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     for k, name in enumerate(names):
         slide = SlideSettings() if cfg.task.slide_to_edge else None
         retry = RetrySettings() if cfg.task.avoid_failed else None
-        picker = make_picker(methods[name], grasp_settings(cfg), slide, retry)
+        picker = make_picker(methods[name], grasp_settings(cfg), slide, retry,
+                             pick_settings(cfg))
         start = time.perf_counter()
         attempts, ends = [], []
         for r in progress_bar(range(rounds), desc=f"{name} {settings.scenario}", unit="round",
