@@ -168,3 +168,18 @@ def test_failed_jobs_make_the_sweep_exit_nonzero_after_the_table(workdir, refere
     assert message[-2].startswith("1 of 2 jobs failed")
     assert message[-1].startswith("job 1 (") and "dataset=washington" in message[-1]
     assert "missing-root" in message[-1]
+
+
+def test_ray_sweep_on_a_node_that_joined_the_head_by_its_address(workdir, reference):
+    """Two nodes on this machine: the head (1 CPU) and a node started with
+    ``ray start --address=HEAD`` as another machine's would be; the jobs ask for a resource only
+    that node has, so the sweep finishes only if they ran there."""
+    with local_ray_cluster(cwd=workdir, num_cpus=1, worker_nodes=1, worker_cpus=1) as env:
+        result = mvlab("-m", *TINY, "seed=0,1", "hydra/launcher=ray",
+                       f"hydra.launcher.ray.init.address={env['RAY_ADDRESS']}",
+                       "+hydra.launcher.ray.remote.resources={worker_node_0:0.5}",
+                       "hydra.sweep.dir=ray-nodes", cwd=workdir, env=env)
+    assert result.returncode == 0, result.stderr
+    sweep = workdir / "ray-nodes"
+    assert summaries(sweep, 2) == summaries(reference, 2)
+    pd.testing.assert_frame_equal(table(sweep), table(reference).iloc[:2])
