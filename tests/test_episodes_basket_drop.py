@@ -34,3 +34,22 @@ def test_an_empty_basket_takes_the_object_at_its_centre_a_filled_one_where_it_is
         drop_xy, under, contents = basket_drop(world, basket, body=post)
         np.testing.assert_allclose(drop_xy, basket.drop_xy)
         assert under is None and contents is None
+
+
+def test_beside_a_tall_object_filling_the_basket_not_onto_its_top(tmp_path):
+    """A 14 x 19 x 25 cm box standing 1.5 cm off the centre of the 24 x 20 cm basket leaves no
+    point 3 cm clear of it: the release goes beside it (where its own footprint is not), not
+    onto its top 15 cm above the rim, from which a dropped object falls off the basket."""
+    (tmp_path / "block").mkdir()
+    write_box_urdf(tmp_path / "block" / "block.urdf", "block", (0.14, 0.19, 0.25))
+    (spec,) = urdf_object_set(tmp_path)
+    with World() as world:
+        basket = BasketRegion.from_aabb(world.baskets[1].inner_aabb)
+        cx, cy = basket.drop_xy
+        block = world.load_object(spec, (cx + 0.015, cy, basket.aabb_min[2] + 0.125))
+        world.settle(1.0)
+        lo, hi = world.aabb(block)
+        assert hi[2] > basket.rim_z + 0.1  # still standing
+        drop_xy, under, contents = basket_drop(world, basket, body=-1)
+        assert drop_xy[0] < lo[0]  # beside it, on the wider side
+        assert under is None and contents == float(hi[2])

@@ -265,7 +265,11 @@ def basket_drop(world: World, basket: BasketRegion, body: int
     what it placed; grasp_eval removes it): the point of a DROP_GRID_M grid, DROP_INSET_M
     inside the walls, with the lowest contents under it (their bounding boxes, DROP_REACH_M
     wider), nearest the centre among equals: an object dropped onto another that sticks out
-    above the rim stays above it and is not in the basket."""
+    above the rim stays above it and is not in the basket. Where every such point has
+    contents above the rim (a tall object standing in a small basket), the contents' own
+    bounding boxes decide: dropped beside it, the object leans on it inside the basket;
+    dropped onto its top, it falls off the basket (clear_table seed 0 round 0, a 29 cm cereal
+    box standing in the basket)."""
     boxes = [box for box in (world.aabb(b) for b in world.objects if b != body)
              if basket.contains(*box)]
     if not boxes:
@@ -275,13 +279,15 @@ def basket_drop(world: World, basket: BasketRegion, body: int
     grid = np.stack(np.meshgrid(np.arange(lo[0], hi[0] + 1e-9, DROP_GRID_M),
                                 np.arange(lo[1], hi[1] + 1e-9, DROP_GRID_M)), -1).reshape(-1, 2)
     floor = float(basket.aabb_min[2])
-    height = np.full(len(grid), floor)
-    for box_lo, box_hi in boxes:
-        over = np.all((grid >= box_lo[:2] - DROP_REACH_M) & (grid <= box_hi[:2] + DROP_REACH_M),
-                      axis=1)
-        height[over] = np.maximum(height[over], box_hi[2])
     centre = np.linalg.norm(grid - basket.drop_xy, axis=1)
-    best = int(np.lexsort((centre, height))[0])
+    for reach in (DROP_REACH_M, 0.0):
+        height = np.full(len(grid), floor)
+        for box_lo, box_hi in boxes:
+            over = np.all((grid >= box_lo[:2] - reach) & (grid <= box_hi[:2] + reach), axis=1)
+            height[over] = np.maximum(height[over], box_hi[2])
+        best = int(np.lexsort((centre, height))[0])
+        if height[best] <= basket.rim_z:
+            break
     under = None if height[best] == floor else float(height[best])
     return grid[best], under, max(float(b[1][2]) for b in boxes)
 
