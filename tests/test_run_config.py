@@ -117,6 +117,8 @@ def test_a_source_the_task_does_not_read_is_a_settings_error(overrides, message)
      "task.evaluate=missing/grasp_net.pt: no such checkpoint file"),
     ("grasp_eval", "sim.gripper.grip_force_n=0", "sim.gripper.grip_force_n=0.0: must be > 0"),
     ("grasp_eval", "sim.gripper.stroke_m=-0.1", "sim.gripper.stroke_m=-0.1: must be > 0"),
+    ("clear_table", "sim.gripper.close_speed_m_s=0",
+     "sim.gripper.close_speed_m_s=0.0: must be null or > 0"),
     ("grasp_eval", "sim.physics.lateral_friction=-1",
      "sim.physics.lateral_friction=-1.0: must be >= 0"),
     ("grasp_eval", "task.contact_mu=-0.5", "task.contact_mu=-0.5: must be null (off) or >= 0"),
