@@ -1,5 +1,6 @@
-"""Jaw centring on the observed cloud (``mvlab.sim.feasibility.centred_jaws``) and the contact
-check (``contacts_antipodal``), with real pybullet grasps on boxes."""
+"""Jaw centring on the observed cloud (``mvlab.sim.feasibility.centred_jaws``), the contact
+check (``contacts_antipodal``: the outline seen along the approach and across it), with real
+pybullet grasps on boxes and a lying cylinder."""
 
 from __future__ import annotations
 
@@ -9,8 +10,14 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from mvlab.sim.feasibility import centred_jaws, clearing_width, contact_slopes, contacts_antipodal
-from mvlab.sim.grasp_execution import BasketRegion, execute_grasp
+from mvlab.sim.feasibility import (
+    centred_jaws,
+    clearing_width,
+    contact_flare,
+    contact_slopes,
+    contacts_antipodal,
+)
+from mvlab.sim.grasp_execution import BasketRegion, PickSettings, execute_grasp
 from mvlab.sim.gripper import Gripper, GripperGeometry
 
 TOP_DOWN = np.array(p.getQuaternionFromEuler([np.pi, 0.0, 0.0]))  # closing along world x
@@ -111,6 +118,51 @@ def test_contact_slopes_follow_a_cylinder_outline_off_its_axis():
     assert max(through) < 0.1
     assert min(aside) > 0.5
     assert contact_slopes(cloud, np.array([0.0, 0.2, 0.1]), TOP_DOWN, geometry) is None
+
+
+def _lying_cylinder_attempt(radius: float, length: float, grasp: np.ndarray) -> bool:
+    """Whether a top-down pick (closing across) holds a 100 g cylinder lying along world y
+    on the table of a fresh world, opened to its diameter."""
+    client = p.connect(p.DIRECT)
+    try:
+        p.setGravity(0, 0, -9.81, physicsClientId=client)
+        ground = p.createCollisionShape(p.GEOM_BOX, halfExtents=(1, 1, 0.05),
+                                        physicsClientId=client)
+        p.createMultiBody(0, ground, basePosition=(0, 0, -0.05), physicsClientId=client)
+        shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=radius, height=length,
+                                       physicsClientId=client)
+        can = p.createMultiBody(0.1, shape, basePosition=(0, 0, radius),
+                                baseOrientation=p.getQuaternionFromEuler([np.pi / 2, 0, 0]),
+                                physicsClientId=client)
+        p.changeDynamics(can, -1, lateralFriction=0.6, physicsClientId=client)
+        for _ in range(60):
+            p.stepSimulation(physicsClientId=client)
+        basket = BasketRegion(aabb_min=(0.3, -0.1, 0.0), aabb_max=(0.5, 0.1, 0.3))
+        return execute_grasp(client, Gripper(client, GripperGeometry()), grasp, TOP_DOWN,
+                             2 * radius, can, basket, pick=PickSettings()).success
+    finally:
+        p.disconnect(physicsClientId=client)
+
+
+def test_contact_flare_tells_pads_that_end_above_a_lying_cans_widest_section():
+    # a 7 cm can lying along y, its outline all round (as seen from the side): pads centred on
+    # its axis meet it square; pads whose fingertips end 2 cm above the axis meet surfaces
+    # facing the palm, the squeeze drives the can out along the approach, and it slips
+    geometry = GripperGeometry()
+    radius, length = 0.035, 0.10
+    angles = np.linspace(0, 2 * np.pi, 180, endpoint=False)
+    cloud = np.array([[radius * np.cos(a), y, radius + radius * np.sin(a)]
+                      for a in angles for y in np.linspace(-length / 2, length / 2, 26)])
+    on_axis = np.array([0.0, 0.0, radius])
+    high = np.array([0.0, 0.0, radius + 0.04])
+    assert abs(contact_flare(cloud, on_axis, TOP_DOWN, geometry)) < 0.05
+    assert contact_flare(cloud, high, TOP_DOWN, geometry) > 1.0
+    assert contacts_antipodal(cloud, on_axis, TOP_DOWN, geometry, mu=0.5)
+    assert not contacts_antipodal(cloud, high, TOP_DOWN, geometry, mu=0.5)
+    assert max(contact_slopes(cloud, high, TOP_DOWN, geometry)) < 0.05  # square seen from above
+    assert _lying_cylinder_attempt(radius, length, on_axis)
+    assert not _lying_cylinder_attempt(radius, length, high)
+    assert contact_flare(cloud, np.array([0.0, 0.3, radius]), TOP_DOWN, geometry) is None
 
 
 def test_network_grasps_outside_the_friction_cone_wait_for_a_later_pass():

@@ -21,7 +21,8 @@ Methods (``make_method``):
   (``mvlab.sim.feasibility``: observed points between the fingers, the open gripper free); the
   next view only when none is. Grasps the table pushes back by more than ``max_back_off_m``
   wait until every view's others were tried, and within each of those two groups grasps whose
-  jaws meet the observed outline outside the friction cone (``contact_mu``) wait likewise.
+  jaws meet the observed outline outside the friction cone (``contact_mu``; seen along the
+  approach and across it) wait likewise.
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
 * ``ours_random``: the same on the setup's views in a random order (a random feasible view).
 * ``ours_steepest``: the same on the setup's views in order of the steepest approach (most
@@ -333,7 +334,11 @@ class NetworkGraspMethod:
     that pass (None: no check). The network's quality does not know the friction cone: on
     boxes it ranks grasps across a corner high, and the box slides out; turned away outright,
     such grasps left the single-view methods (ours_topdown, scene_topdown) with no grasp at
-    all in most rounds, while closing on a box at a slant often turns it square.
+    all in most rounds, while closing on a box at a slant often turns it square. The check
+    also reads the outline across the approach (``contact_flare``): pads that end above the
+    widest section of what they hold (a lying can, a box's rounded edge, a standing box from
+    the side) squeeze it out of the fingers along the approach (README "Grasp evaluation",
+    "The outline along the approach (session 19)").
     """
 
     name: str

@@ -413,8 +413,9 @@ class ClearTableTask:
     network was trained on; orthographic: the paper's; recognition uses ``views``);
     max_back_off_m, centre_sigma_m, upright_deg, centre_jaws, contact_mu: the network methods'
     back-off limit, centre prior, upright turn, jaw centring and contact check, as for
-    grasp_eval; avoid_failed: the grasp method passes over grasps that repeat one that failed
-    on the same object, not moved since, live and in replay (mvlab/grasp/retry.py). fit_gripper
+    grasp_eval; avoid_failed: the grasp method passes over grasps that
+    repeat one that failed on the same object, not moved since, live and in replay
+    (mvlab/grasp/retry.py). fit_gripper
     (object_set=synthetic): draw only instances the gripper can hold in their resting pose
     (``mvlab.sim.library.fit``: some library instances, plates or keyboards, are wider than the
     stroke in every direction or thinner than the pads' height above the table); false draws

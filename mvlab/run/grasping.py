@@ -74,6 +74,17 @@ def grasp_method(cfg: DictConfig, name: str, setup=None, **options):
                        projection=projection_of(cfg), execution=grasp_settings(cfg), **options)
 
 
+NETWORK_LIMITS = ("max_back_off_m", "centre_sigma_m", "upright_deg", "contact_mu")
+"""The network grasp methods' optional limits a grasp_eval or clear_table task sets (null: off)."""
+
+
+def network_options(task: DictConfig) -> dict:
+    """``make_method`` keywords of a task's network grasp settings: its ``NETWORK_LIMITS``
+    (floats or None) and ``centre_jaws``."""
+    limits = {key: None if task[key] is None else float(task[key]) for key in NETWORK_LIMITS}
+    return {**limits, "centre_jaws": bool(task.centre_jaws)}
+
+
 def labelling_settings(cfg: DictConfig):
     """LabellingSettings of a grasp_data task config, the run's views and its ``sim`` group."""
     from mvlab.episodes.grasp_labelling import LabellingSettings

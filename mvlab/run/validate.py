@@ -243,7 +243,9 @@ def check_sim(cfg: DictConfig) -> None:
 
 def check_network_grasping(cfg: DictConfig) -> None:
     """The network grasp methods' optional limits (``mvlab.episodes.picking``): null or >= 0."""
-    for key in ("max_back_off_m", "centre_sigma_m", "upright_deg", "contact_mu"):
+    from mvlab.run.grasping import NETWORK_LIMITS
+
+    for key in NETWORK_LIMITS:
         value = value_of(cfg, f"task.{key}")
         if value is not None and not value >= 0:
             raise SettingsError(f"task.{key}", value, "must be null (off) or >= 0")

@@ -146,12 +146,41 @@ def contact_slopes(points: np.ndarray, position: np.ndarray, orientation: np.nda
     return abs(float(np.polyfit(y, low, 1)[0])), abs(float(np.polyfit(y, high, 1)[0]))
 
 
+def contact_flare(points: np.ndarray, position: np.ndarray, orientation: np.ndarray,
+                  geometry: GripperGeometry) -> float | None:
+    """How far the observed outline still widens along the approach where the pads hold it:
+    dx / dz of a line through the outermost point of each strip (``CONTACT_BINS`` along the
+    pads' length, fingertips last) of the points in the pads' reach (|y| <= pad width / 2),
+    at each jaw, outward positive; the larger of the two; None when fewer than two strips
+    hold points.
+
+    Past its widest section an object narrows towards the palm: the pads then meet surfaces
+    facing the palm, and squeezing drives the object out of the fingers along the approach
+    (pads above a lying can's axis, on a box's rounded edge). Slopes above mu put the contact
+    normal outside the friction cone."""
+    local = _in_grasp_frame(points, position, orientation)
+    low_z = geometry.fingertip_z_m - geometry.pad_length_m
+    reach = local[(np.abs(local[:, 1]) <= geometry.pad_width_m / 2) & (local[:, 2] >= low_z)
+                  & (local[:, 2] <= geometry.fingertip_z_m)]
+    strip = np.clip(((reach[:, 2] - low_z) / geometry.pad_length_m * CONTACT_BINS).astype(int),
+                    0, CONTACT_BINS - 1)
+    used = np.unique(strip)
+    if len(used) < 2:
+        return None
+    z = np.array([reach[strip == s, 2].mean() for s in used])
+    low = np.array([reach[strip == s, 0].min() for s in used])
+    high = np.array([reach[strip == s, 0].max() for s in used])
+    return float(max(np.polyfit(z, high, 1)[0], -np.polyfit(z, low, 1)[0]))
+
+
 def contacts_antipodal(points: np.ndarray, position: np.ndarray, orientation: np.ndarray,
                        geometry: GripperGeometry, mu: float) -> bool:
     """Whether both jaws meet the observed outline within the friction cone of coefficient
-    ``mu`` (``contact_slopes``); True when the slab holds too few points to tell."""
+    ``mu``: seen along the approach (``contact_slopes``) and along it (``contact_flare``);
+    a test that has too few points to tell passes."""
     slopes = contact_slopes(points, position, orientation, geometry)
-    return slopes is None or max(slopes) <= mu
+    flare = contact_flare(points, position, orientation, geometry)
+    return (slopes is None or max(slopes) <= mu) and (flare is None or flare <= mu)
 
 
 def gripper_blocked(client: int, gripper: Gripper, poses: Sequence[tuple[np.ndarray, np.ndarray]],

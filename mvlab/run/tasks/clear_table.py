@@ -169,6 +169,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
         grasp_method,
         grasp_settings,
         gripper_geometry,
+        network_options,
         pick_settings,
         world_config,
     )
@@ -183,10 +184,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict:
     dataset = dataset_source(cfg, ctx) if synthetic else None
     categories = sorted({c for c, _, _ in dataset.labels()}) if synthetic else None
     pipeline = pipeline_of(cfg)
-    options = {key: None if t[key] is None else float(t[key])
-               for key in ("max_back_off_m", "centre_sigma_m", "upright_deg", "contact_mu")}
     method = grasp_method(cfg, str(t.method), setup=viewpoint_setup(t.grasp_views.value),
-                          centre_jaws=bool(t.centre_jaws), **options)
+                          **network_options(t))
     geometry = gripper_geometry(cfg)
     replayed = None
     if cfg.source.kind.value == "replay":

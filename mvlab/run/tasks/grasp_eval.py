@@ -108,20 +108,13 @@ def eval_settings(cfg: DictConfig):
 def grasp_methods(cfg: DictConfig, names: list[str]) -> dict:
     """Each named method with the run's network, task.grasp_views and gripper settings."""
     from mvlab.grasp.decode import DecodeSettings
-    from mvlab.run.grasping import grasp_method
+    from mvlab.run.grasping import grasp_method, network_options
     from mvlab.views import viewpoint_setup
 
     t = cfg.task
     setup = viewpoint_setup(str(getattr(t.grasp_views, "value", t.grasp_views)))
-    back_off = None if t.max_back_off_m is None else float(t.max_back_off_m)
-    sigma = None if t.centre_sigma_m is None else float(t.centre_sigma_m)
-    upright = None if t.upright_deg is None else float(t.upright_deg)
-    mu = None if t.contact_mu is None else float(t.contact_mu)
     return {name: grasp_method(cfg, name, setup=setup, decode=DecodeSettings(top_k=int(t.top_k)),
-                               max_approach_up=float(t.max_approach_up),
-                               max_back_off_m=back_off, centre_sigma_m=sigma,
-                               upright_deg=upright, centre_jaws=bool(t.centre_jaws),
-                               contact_mu=mu)
+                               max_approach_up=float(t.max_approach_up), **network_options(t))
             for name in names}
 
 
