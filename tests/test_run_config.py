@@ -122,6 +122,8 @@ def test_a_source_the_task_does_not_read_is_a_settings_error(overrides, message)
     ("grasp_eval", "sim.physics.lateral_friction=-1",
      "sim.physics.lateral_friction=-1.0: must be >= 0"),
     ("grasp_eval", "task.contact_mu=-0.5", "task.contact_mu=-0.5: must be null (off) or >= 0"),
+    ("clear_table", "task.max_lever_m=-0.01",
+     "task.max_lever_m=-0.01: must be null (off) or >= 0"),
     ("clear_table", "task.upright_deg=-1", "task.upright_deg=-1.0: must be null (off) or >= 0"),
     ("grasp_data", "task.fit_margin_m=0.05",
      "task.fit_margin_m=0.05: must be in [0, 0.02] m (the opening's margin on approach)"),

@@ -1,6 +1,7 @@
 """Jaw centring on the observed cloud (``mvlab.sim.feasibility.centred_jaws``), the contact
-check (``contacts_antipodal``: the outline seen along the approach and across it), with real
-pybullet grasps on boxes and a lying cylinder."""
+check (``contacts_antipodal``: the outline seen along the approach and across it) and gravity's
+arm about the jaws (``gravity_lever``), with real pybullet grasps on boxes and a lying
+cylinder."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from mvlab.sim.feasibility import (
     contact_flare,
     contact_slopes,
     contacts_antipodal,
+    gravity_lever,
 )
 from mvlab.sim.grasp_execution import BasketRegion, PickSettings, execute_grasp
 from mvlab.sim.gripper import Gripper, GripperGeometry
@@ -165,10 +167,24 @@ def test_contact_flare_tells_pads_that_end_above_a_lying_cans_widest_section():
     assert contact_flare(cloud, np.array([0.0, 0.3, radius]), TOP_DOWN, geometry) is None
 
 
+def test_gravity_lever_is_the_offset_across_a_horizontal_closing_axis():
+    # a 6 x 10 x 6 cm box: top-down through its centre no arm; from the side (approach along
+    # +y, closing along x) with the pads 3 cm short of its centre, 3 cm; closing vertically, none
+    cloud = _box_cloud((-0.03, -0.05, 0.0), (0.03, 0.05, 0.06))
+    cloud = np.concatenate([cloud, cloud - [0.0, 0.0, 0.06]])  # top and bottom faces
+    side = np.array(p.getQuaternionFromEuler([-np.pi / 2, 0.0, 0.0]))  # approach +y, closing x
+    vertical = np.array(p.getQuaternionFromEuler([0.0, np.pi / 2, 0.0]))  # closing along -z
+    assert gravity_lever(cloud, np.array([0.0, 0.0, 0.03]), TOP_DOWN) == pytest.approx(0.0)
+    assert gravity_lever(cloud, np.array([0.0, 0.0, 0.03]), side) == pytest.approx(0.0)
+    assert gravity_lever(cloud, np.array([0.0, -0.03, 0.03]), side) == pytest.approx(0.03)
+    assert gravity_lever(cloud, np.array([0.01, -0.03, 0.03]), vertical) == pytest.approx(0.0)
+
+
 def test_network_grasps_outside_the_friction_cone_wait_for_a_later_pass():
     # on a 6 x 10 cm box: square across its short side (pass 0), across a corner (pass 1),
-    # square but backed off by more than the limit (pass 2); without the check every grasp
-    # within the limit is in pass 0
+    # square but backed off by more than the limit (pass 2), square but 4 cm from the middle
+    # (pass 1 with a 3 cm lever limit); without the checks every grasp within the limit is in
+    # pass 0
     from mvlab.episodes.picking import LiftedGrasp, make_method
     from mvlab.grasp.checkpoint import load_checkpoint
     from mvlab.grasp.representation import Grasp2D, Grasp6D
@@ -187,8 +203,11 @@ def test_network_grasps_outside_the_friction_cone_wait_for_a_later_pass():
     square = lifted([0.0, 0.0, 0.06], TOP_DOWN, 0.0)
     across = lifted(corner, corner_turn, 0.0)
     backed = lifted([0.0, 0.0, 0.06], TOP_DOWN, 0.05)
-    checked = make_method("ours", net=net, contact_mu=0.5, max_back_off_m=0.02)
-    assert [checked.pass_of(g, cloud, gripper) for g in (square, across, backed)] == [0, 1, 2]
-    unchecked = make_method("ours", net=net, contact_mu=None, max_back_off_m=0.02)
-    assert [unchecked.pass_of(g, cloud, gripper) for g in (square, across, backed)] == [0, 0, 2]
+    levered = lifted([0.0, 0.04, 0.06], TOP_DOWN, 0.0)  # square, 4 cm from the box's middle
+    checked = make_method("ours", net=net, contact_mu=0.5, max_back_off_m=0.02, max_lever_m=0.03)
+    grasps = (square, across, backed, levered)
+    assert [checked.pass_of(g, cloud, gripper) for g in grasps] == [0, 1, 2, 1]
+    unchecked = make_method("ours", net=net, contact_mu=None, max_back_off_m=0.02,
+                            max_lever_m=None)
+    assert [unchecked.pass_of(g, cloud, gripper) for g in grasps] == [0, 0, 2, 0]
     p.disconnect(gripper.client)

@@ -20,9 +20,10 @@ Methods (``make_method``):
   of straight down turned to approach straight down) until one is feasible
   (``mvlab.sim.feasibility``: observed points between the fingers, the open gripper free); the
   next view only when none is. Grasps the table pushes back by more than ``max_back_off_m``
-  wait until every view's others were tried, and within each of those two groups grasps whose
-  jaws meet the observed outline outside the friction cone (``contact_mu``; seen along the
-  approach and across it) wait likewise.
+  wait until every view's others were tried, and within each of those two groups grasps without
+  a steady hold wait likewise: jaws meeting the observed outline outside the friction cone
+  (``contact_mu``; seen along the approach and across it), or gravity turning the object
+  about the jaws with an arm over ``max_lever_m``.
 * ``ours_topdown``: the same on a single world top-down grasp view of the object.
 * ``ours_random``: the same on the setup's views in a random order (a random feasible view).
 * ``ours_steepest``: the same on the setup's views in order of the steepest approach (most
@@ -68,6 +69,7 @@ from mvlab.sim.feasibility import (
     centred_jaws,
     clearing_width,
     contacts_antipodal,
+    gravity_lever,
     placement_check,
 )
 from mvlab.sim.grasp_execution import BasketRegion, GraspSettings, PickSettings, execute_grasp
@@ -101,6 +103,8 @@ CENTRE_JAWS = True
 """Default: network grasps are centred on the observed cloud along their closing axis."""
 CONTACT_MU = 0.5
 """Default friction coefficient of the network methods' contact check (``NetworkGraspMethod``)."""
+MAX_LEVER_M = 0.08
+"""Default gravity lever (metres) beyond which a network grasp waits (``NetworkGraspMethod``)."""
 
 
 @dataclass(frozen=True)
@@ -338,7 +342,14 @@ class NetworkGraspMethod:
     also reads the outline across the approach (``contact_flare``): pads that end above the
     widest section of what they hold (a lying can, a box's rounded edge, a standing box from
     the side) squeeze it out of the fingers along the approach (README "Grasp evaluation",
-    "The outline along the approach (session 19)").
+    "A steady hold: the outline across the approach, gravity's arm (session 19)").
+
+    max_lever_m: a grasp with which gravity turns the object about the jaws' closing axis with a
+    longer arm than this (metres; ``mvlab.sim.feasibility.gravity_lever``, to the centre of the
+    observed cloud's box) waits like one outside the friction cone (None: no check). Only the
+    pads' friction resists that torque: grasps 11-16 cm from a hammer's middle slipped in
+    transport (isolated YCB seed 0, ``ours_steepest``: 6 of 15 attempts failed), where the side
+    grasps 5-6 cm from a standing cracker box's middle hold.
     """
 
     name: str
@@ -352,9 +363,11 @@ class NetworkGraspMethod:
     upright_deg: float | None = UPRIGHT_DEG
     centre_jaws: bool = CENTRE_JAWS
     contact_mu: float | None = CONTACT_MU
+    max_lever_m: float | None = MAX_LEVER_M
 
     def __post_init__(self) -> None:
-        for name in ("max_back_off_m", "centre_sigma_m", "upright_deg", "contact_mu"):
+        for name in ("max_back_off_m", "centre_sigma_m", "upright_deg", "contact_mu",
+                     "max_lever_m"):
             value = getattr(self, name)
             if value is not None and not value >= 0:
                 raise ValueError(f"{self.name}: {name} must be None or >= 0, got {value}")
@@ -371,12 +384,15 @@ class NetworkGraspMethod:
         return [candidates[i] for i in np.argsort(-score, kind="stable")]
 
     def pass_of(self, c: LiftedGrasp, cloud: np.ndarray, gripper: Gripper) -> int:
-        """Which pass tries a lifted grasp: 0 within ``max_back_off_m`` with its contacts in the
-        friction cone (``contact_mu``), 1 within but not, 2 beyond with, 3 beyond without."""
+        """Which pass tries a lifted grasp: 0 within ``max_back_off_m`` with a steady hold (its
+        contacts in the friction cone, ``contact_mu``, and gravity's arm about its jaws at most
+        ``max_lever_m``), 1 within but not, 2 beyond with, 3 beyond without."""
         beyond = self.max_back_off_m is not None and c.back_off_m > self.max_back_off_m
         square = self.contact_mu is None or contacts_antipodal(
             cloud, c.position, c.grasp.quaternion, gripper.geometry, self.contact_mu)
-        return 2 * beyond + (not square)
+        levered = self.max_lever_m is not None and gravity_lever(
+            cloud, c.position, c.grasp.quaternion) > self.max_lever_m
+        return 2 * beyond + (not square or levered)
 
     def first_feasible(self, world: World, gripper: Gripper, body: int, batch: ViewBatch,
                        order: list[int], cloud: np.ndarray, keep: np.ndarray | None = None,
@@ -629,7 +645,8 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
                 centre_sigma_m: float | None = CENTRE_SIGMA_M,
                 upright_deg: float | None = UPRIGHT_DEG,
                 centre_jaws: bool = CENTRE_JAWS,
-                contact_mu: float | None = CONTACT_MU) -> GraspMethod:
+                contact_mu: float | None = CONTACT_MU,
+                max_lever_m: float | None = MAX_LEVER_M) -> GraspMethod:
     """ours | ours_topdown | ours_random | antipodal | antipodal_3d | scene_topdown (see the
     module docstring).
 
@@ -637,9 +654,9 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
     projection / decode default to the orthographic setup, the default projection and
     DecodeSettings(top_k=TOP_K); execution is the GraspSettings
     the picker executes with (its width margin and pre-grasp distance shape the check);
-    max_back_off_m / centre_sigma_m / upright_deg / centre_jaws / contact_mu: the network
-    methods' back-off limit, centre prior, upright turn, jaw centring and contact check
-    (``NetworkGraspMethod``).
+    max_back_off_m / centre_sigma_m / upright_deg / centre_jaws / contact_mu / max_lever_m: the
+    network methods' back-off limit, centre prior, upright turn, jaw centring, contact check and
+    lever limit (``NetworkGraspMethod``).
     """
     execution = execution or GraspSettings()
     if name in ANALYTIC:
@@ -659,11 +676,12 @@ def make_method(name: str, *, net: GraspNet | None = None, setup: ViewpointSetup
                                 decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
                                 max_approach_up=max_approach_up, max_back_off_m=max_back_off_m,
                                 centre_sigma_m=centre_sigma_m, upright_deg=upright_deg,
-                                centre_jaws=centre_jaws, contact_mu=contact_mu)
+                                centre_jaws=centre_jaws, contact_mu=contact_mu,
+                                max_lever_m=max_lever_m)
     return ViewGraspMethod(
         name=name, net=net, setup=setup or OrthographicSetup(), views=views[name],
         projection=projection or ProjectionSettings(),
         decode=decode or DecodeSettings(top_k=TOP_K), execution=execution,
         max_approach_up=max_approach_up, max_back_off_m=max_back_off_m,
         centre_sigma_m=centre_sigma_m, upright_deg=upright_deg, centre_jaws=centre_jaws,
-        contact_mu=contact_mu)
+        contact_mu=contact_mu, max_lever_m=max_lever_m)

@@ -365,7 +365,9 @@ class GraspEvalTask:
     their view has them); centre_jaws: network grasps centred on the observed cloud along their
     closing axis before their opening is sized (mvlab/episodes/picking.py); contact_mu: network
     grasps whose jaws meet the observed outline outside a friction cone of this coefficient are
-    tried after the others (null: no check; mvlab/episodes/picking.py); slide_to_edge: an
+    tried after the others (null: no check; mvlab/episodes/picking.py); max_lever_m: likewise
+    those with which gravity turns the object about the jaws with a longer arm (metres; null:
+    no check); slide_to_edge: an
     object lying flat too wide for the stroke is pushed to the table's edge and grasped there,
     before any method decides (mvlab/episodes/sliding.py); avoid_failed: a method passes over
     grasps that repeat one that failed on the same object, not moved since
@@ -391,6 +393,7 @@ class GraspEvalTask:
     upright_deg: float | None = 30.0
     centre_jaws: bool = True
     contact_mu: float | None = 0.5
+    max_lever_m: float | None = 0.08
     slide_to_edge: bool = True
     avoid_failed: bool = True
     record_frames: bool = True
@@ -411,9 +414,9 @@ class ClearTableTask:
     ours_steepest, which cleared 464 of 500 objects over seeds 0-9 in session 12, README
     "Clear the table"); grasp_views: its viewpoint setup (default sphere: the views the shipped
     network was trained on; orthographic: the paper's; recognition uses ``views``);
-    max_back_off_m, centre_sigma_m, upright_deg, centre_jaws, contact_mu: the network methods'
-    back-off limit, centre prior, upright turn, jaw centring and contact check, as for
-    grasp_eval; avoid_failed: the grasp method passes over grasps that
+    max_back_off_m, centre_sigma_m, upright_deg, centre_jaws, contact_mu, max_lever_m: the
+    network methods' back-off limit, centre prior, upright turn, jaw centring, contact check and
+    lever limit, as for grasp_eval; avoid_failed: the grasp method passes over grasps that
     repeat one that failed on the same object, not moved since, live and in replay
     (mvlab/grasp/retry.py). fit_gripper
     (object_set=synthetic): draw only instances the gripper can hold in their resting pose
@@ -437,6 +440,7 @@ class ClearTableTask:
     upright_deg: float | None = 30.0
     centre_jaws: bool = True
     contact_mu: float | None = 0.5
+    max_lever_m: float | None = 0.08
     avoid_failed: bool = True
     object_set: str = "synthetic"
     fit_gripper: bool = True

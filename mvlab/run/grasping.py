@@ -74,7 +74,7 @@ def grasp_method(cfg: DictConfig, name: str, setup=None, **options):
                        projection=projection_of(cfg), execution=grasp_settings(cfg), **options)
 
 
-NETWORK_LIMITS = ("max_back_off_m", "centre_sigma_m", "upright_deg", "contact_mu")
+NETWORK_LIMITS = ("max_back_off_m", "centre_sigma_m", "upright_deg", "contact_mu", "max_lever_m")
 """The network grasp methods' optional limits a grasp_eval or clear_table task sets (null: off)."""
 
 

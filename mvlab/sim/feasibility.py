@@ -183,6 +183,18 @@ def contacts_antipodal(points: np.ndarray, position: np.ndarray, orientation: np
     return (slopes is None or max(slopes) <= mu) and (flare is None or flare <= mu)
 
 
+def gravity_lever(points: np.ndarray, position: np.ndarray, orientation: np.ndarray) -> float:
+    """The arm (metres) with which gravity turns a held object about the jaws' closing axis:
+    |(world up x closing axis) . (c - position)|, c the centre of the bounding box of the
+    observed (N, 3) world points (a partial cloud's centroid lies towards the camera; its box
+    centre less so). 0 for a vertical closing axis; for a horizontal one the horizontal offset
+    of c across it. Only the pads' friction resists that torque."""
+    pts = np.asarray(points, dtype=np.float64)
+    centre = (pts.min(axis=0) + pts.max(axis=0)) / 2
+    across = np.cross([0.0, 0.0, 1.0], grasp_axes(orientation)[:, 0])
+    return abs(float(across @ (centre - np.asarray(position, dtype=float))))
+
+
 def gripper_blocked(client: int, gripper: Gripper, poses: Sequence[tuple[np.ndarray, np.ndarray]],
                     opening_m: float, allowed: Sequence[set[int]]) -> int | None:
     """Index of the first pose (position metres, quaternion [x, y, z, w]) at which the gripper,
