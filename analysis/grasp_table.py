@@ -7,15 +7,16 @@ names; scene_topdown's own network under scene_network), viewpoint setup (task.g
 ours, ours_random and ours_steepest, the methods it changes) and, for the network methods, the
 back-off limit (task.max_back_off_m), centre prior (task.centre_sigma_m), upright turn
 (task.upright_deg; runs before these two existed had neither), jaw centring (task.centre_jaws; runs
-before session 11 had none), contact check (task.contact_mu; runs before session 12 had none) and
-simulation step (sim.time_step_s; 1/240 s before session 11; all
-labelled where they are not the default): success rate (#success / #attempts, Wilson 95% interval),
-first-attempt success, lifted rate, objects removed / placed, rounds cleared and ms per decision,
-and the success rate and rounds cleared counting only what the gripper could hold where it lay
-(``holdable``, ``mvlab.episodes.grasp_eval``; runs before session 11 did not record it), all
-recomputed from each run's /grasp/attempt and /episode records. Runs of the same method, scenario,
-object set, network and views are pooled over their seeds; of two runs with the same seed (the same
-scenes) only the newer one counts, and a line says so.
+before session 11 had none), contact check (task.contact_mu; runs before session 12 had none; since
+session 19 it also reads the outline across the approach), lever limit (task.max_lever_m; runs
+before session 19 had none, which tells their rows apart) and simulation step (sim.time_step_s;
+1/240 s before session 11; all labelled where they are not the default): success rate (#success /
+#attempts, Wilson 95% interval), first-attempt success, lifted rate, objects removed / placed,
+rounds cleared and ms per decision, and the success rate and rounds cleared counting only what the
+gripper could hold where it lay (``holdable``, ``mvlab.episodes.grasp_eval``; runs before session
+11 did not record it), all recomputed from each run's /grasp/attempt and /episode records. Runs of
+the same method, scenario, object set, network and views are pooled over their seeds; of two runs
+with the same seed (the same scenes) only the newer one counts, and a line says so.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from mvlab.episodes.picking import (
     CENTRE_SIGMA_M,
     CONTACT_MU,
     MAX_BACK_OFF_M,
+    MAX_LEVER_M,
     UPRIGHT_DEG,
 )
 from mvlab.record import Recording
@@ -79,6 +81,7 @@ class Pooled:
     upright: str = "-"
     centre_jaws: str = "-"
     contact_mu: str = "-"
+    lever: str = "-"
     time_step: str = "-"
     attempts: list = field(default_factory=list)
     rounds: list = field(default_factory=list)
@@ -105,6 +108,9 @@ class Pooled:
         if self.contact_mu not in ("-", str(CONTACT_MU)):
             parts += ["no contact check" if self.contact_mu == "None"
                       else f"contact check mu {self.contact_mu}"]
+        if self.lever not in ("-", str(MAX_LEVER_M)):
+            parts += ["no lever limit" if self.lever == "None"
+                      else f"lever limit {self.lever} m"]
         if self.time_step not in ("-", TIME_STEP):
             parts += [f"{self.time_step} s steps"]
         return ", ".join(parts)
@@ -157,7 +163,8 @@ def pool(runs: list[GraspRun]) -> tuple[list[Pooled], list[str]]:
 
 def row_key(run: GraspRun, method: str) -> tuple[str, ...]:
     """(method, scenario, object set, network digest, grasp views, back-off limit, centre prior,
-    upright turn, jaw centring, contact check, simulation time step) of a method in a run."""
+    upright turn, jaw centring, contact check, lever limit, simulation time step) of a method in a
+    run."""
     # the checkpoint's identity (digest), not a figure; scene_topdown has its own
     network = "-" if method == "antipodal" else run.summary.get(
         "scene_network" if method == "scene_topdown" else "network", {}).get("digest", "-")
@@ -167,9 +174,10 @@ def row_key(run: GraspRun, method: str) -> tuple[str, ...]:
     turn = "-" if method in ANALYTIC else str(run.task.get("upright_deg", None))
     jaws = "-" if method in ANALYTIC else str(run.task.get("centre_jaws", False))
     mu = "-" if method in ANALYTIC else str(run.task.get("contact_mu", None))
+    lever = "-" if method in ANALYTIC else str(run.task.get("max_lever_m", None))
     return (method, run.task["scenario"], run.task["object_set"], network,
             views if method in ("ours", "ours_random", "ours_steepest") else "-", back_off, prior,
-            turn, jaws, mu, run.time_step)
+            turn, jaws, mu, lever, run.time_step)
 
 
 def seeds_text(seeds: list[int]) -> str:
@@ -182,7 +190,7 @@ def seeds_text(seeds: list[int]) -> str:
 
 def table(rows: list[Pooled]) -> pd.DataFrame:
     """The full table: one row per pooled method, scenario, object set, network, views,
-    back-off limit, centre prior, upright turn, jaw centring and contact check."""
+    back-off limit, centre prior, upright turn, jaw centring, contact check and lever limit."""
     out = []
     for row in rows:
         s = summarize(row.attempts, row.rounds)
@@ -193,7 +201,7 @@ def table(rows: list[Pooled]) -> pd.DataFrame:
             "objects": row.object_set, "network": row.network, "views": row.views,
             "back-off limit (m)": row.back_off, "centre prior (m)": row.centre_prior,
             "upright (deg)": row.upright, "jaws centred": row.centre_jaws,
-            "contact mu": row.contact_mu,
+            "contact mu": row.contact_mu, "lever limit (m)": row.lever,
             "time step (s)": row.time_step,
             "seeds": seeds_text(row.seeds),
             "rounds": s["rounds"],
