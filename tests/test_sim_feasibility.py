@@ -48,6 +48,23 @@ def test_jaws_move_to_the_middle_of_the_points_between_them():
     assert width == 0.0
 
 
+BASKET = BasketRegion(aabb_min=(0.3, -0.1, 0.0), aabb_max=(0.5, 0.1, 0.3))
+
+
+def _settled_on_table(client: int, shape: int, position, orientation=(0, 0, 0, 1)) -> int:
+    """A 100 g body of collision ``shape`` (friction 0.6) placed on a ground plane at z = 0 of
+    ``client``, under gravity, after 60 steps; its body id."""
+    p.setGravity(0, 0, -9.81, physicsClientId=client)
+    ground = p.createCollisionShape(p.GEOM_BOX, halfExtents=(1, 1, 0.05), physicsClientId=client)
+    p.createMultiBody(0, ground, basePosition=(0, 0, -0.05), physicsClientId=client)
+    body = p.createMultiBody(0.1, shape, basePosition=position, baseOrientation=orientation,
+                             physicsClientId=client)
+    p.changeDynamics(body, -1, lateralFriction=0.6, physicsClientId=client)
+    for _ in range(60):
+        p.stepSimulation(physicsClientId=client)
+    return body
+
+
 def _attempt_on_box(half: tuple[float, float, float], grasp: np.ndarray, centre: bool,
                     orientation: np.ndarray = TOP_DOWN):
     """One top-down attempt on a 100 g box of half extents ``half`` (metres) resting at the
@@ -58,18 +75,10 @@ def _attempt_on_box(half: tuple[float, float, float], grasp: np.ndarray, centre:
                        else (grasp, clearing_width(cloud, grasp, orientation, geometry)))
     client = p.connect(p.DIRECT)
     try:
-        p.setGravity(0, 0, -9.81, physicsClientId=client)
-        ground = p.createCollisionShape(p.GEOM_BOX, halfExtents=(1, 1, 0.05),
-                                        physicsClientId=client)
-        p.createMultiBody(0, ground, basePosition=(0, 0, -0.05), physicsClientId=client)
         shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client)
-        box = p.createMultiBody(0.1, shape, basePosition=(0, 0, half[2]), physicsClientId=client)
-        p.changeDynamics(box, -1, lateralFriction=0.6, physicsClientId=client)
-        for _ in range(60):
-            p.stepSimulation(physicsClientId=client)
-        basket = BasketRegion(aabb_min=(0.3, -0.1, 0.0), aabb_max=(0.5, 0.1, 0.3))
+        box = _settled_on_table(client, shape, (0, 0, half[2]))
         return execute_grasp(client, Gripper(client, geometry), position, orientation, width,
-                             box, basket)
+                             box, BASKET)
     finally:
         p.disconnect(physicsClientId=client)
 
@@ -127,21 +136,12 @@ def _lying_cylinder_attempt(radius: float, length: float, grasp: np.ndarray) -> 
     on the table of a fresh world, opened to its diameter."""
     client = p.connect(p.DIRECT)
     try:
-        p.setGravity(0, 0, -9.81, physicsClientId=client)
-        ground = p.createCollisionShape(p.GEOM_BOX, halfExtents=(1, 1, 0.05),
-                                        physicsClientId=client)
-        p.createMultiBody(0, ground, basePosition=(0, 0, -0.05), physicsClientId=client)
         shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=radius, height=length,
                                        physicsClientId=client)
-        can = p.createMultiBody(0.1, shape, basePosition=(0, 0, radius),
-                                baseOrientation=p.getQuaternionFromEuler([np.pi / 2, 0, 0]),
-                                physicsClientId=client)
-        p.changeDynamics(can, -1, lateralFriction=0.6, physicsClientId=client)
-        for _ in range(60):
-            p.stepSimulation(physicsClientId=client)
-        basket = BasketRegion(aabb_min=(0.3, -0.1, 0.0), aabb_max=(0.5, 0.1, 0.3))
+        can = _settled_on_table(client, shape, (0, 0, radius),
+                                p.getQuaternionFromEuler([np.pi / 2, 0, 0]))
         return execute_grasp(client, Gripper(client, GripperGeometry()), grasp, TOP_DOWN,
-                             2 * radius, can, basket, pick=PickSettings()).success
+                             2 * radius, can, BASKET, pick=PickSettings()).success
     finally:
         p.disconnect(physicsClientId=client)
 

@@ -133,17 +133,9 @@ def contact_slopes(points: np.ndarray, position: np.ndarray, orientation: np.nda
     and squeezes the box out; across a cylinder's axis both slopes are near 0, off it they grow.
     """
     local = _in_grasp_frame(points, position, orientation)
-    slab = local[_in_finger_slab(local, geometry)]
     half = geometry.pad_width_m / 2
-    strip = np.clip(((slab[:, 1] + half) / (2 * half) * CONTACT_BINS).astype(int), 0,
-                    CONTACT_BINS - 1)
-    used = np.unique(strip)
-    if len(used) < 2:
-        return None
-    y = np.array([slab[strip == s, 1].mean() for s in used])
-    low = np.array([slab[strip == s, 0].min() for s in used])
-    high = np.array([slab[strip == s, 0].max() for s in used])
-    return abs(float(np.polyfit(y, low, 1)[0])), abs(float(np.polyfit(y, high, 1)[0]))
+    slopes = _outline_slopes(local[_in_finger_slab(local, geometry)], 1, -half, 2 * half)
+    return None if slopes is None else (abs(slopes[0]), abs(slopes[1]))
 
 
 def contact_flare(points: np.ndarray, position: np.ndarray, orientation: np.ndarray,
@@ -162,15 +154,24 @@ def contact_flare(points: np.ndarray, position: np.ndarray, orientation: np.ndar
     low_z = geometry.fingertip_z_m - geometry.pad_length_m
     reach = local[(np.abs(local[:, 1]) <= geometry.pad_width_m / 2) & (local[:, 2] >= low_z)
                   & (local[:, 2] <= geometry.fingertip_z_m)]
-    strip = np.clip(((reach[:, 2] - low_z) / geometry.pad_length_m * CONTACT_BINS).astype(int),
-                    0, CONTACT_BINS - 1)
+    slopes = _outline_slopes(reach, 2, low_z, geometry.pad_length_m)
+    return None if slopes is None else max(slopes[1], -slopes[0])
+
+
+def _outline_slopes(local: np.ndarray, axis: int, start: float,
+                    length: float) -> tuple[float, float] | None:
+    """Slopes dx / d(axis) of lines through the -x and the +x outermost of the grasp-frame points
+    (N, 3) in each of ``CONTACT_BINS`` strips of [start, start + length] (metres) along grasp
+    axis ``axis``; None when fewer than two strips hold points."""
+    strip = np.clip(((local[:, axis] - start) / length * CONTACT_BINS).astype(int), 0,
+                    CONTACT_BINS - 1)
     used = np.unique(strip)
     if len(used) < 2:
         return None
-    z = np.array([reach[strip == s, 2].mean() for s in used])
-    low = np.array([reach[strip == s, 0].min() for s in used])
-    high = np.array([reach[strip == s, 0].max() for s in used])
-    return float(max(np.polyfit(z, high, 1)[0], -np.polyfit(z, low, 1)[0]))
+    along = np.array([local[strip == s, axis].mean() for s in used])
+    low = np.array([local[strip == s, 0].min() for s in used])
+    high = np.array([local[strip == s, 0].max() for s in used])
+    return float(np.polyfit(along, low, 1)[0]), float(np.polyfit(along, high, 1)[0])
 
 
 def contacts_antipodal(points: np.ndarray, position: np.ndarray, orientation: np.ndarray,
