@@ -12,8 +12,8 @@ gripper is parked afterwards.
 
 Also the geometry of a grasp on the observed cloud that the network methods use to size and
 order their grasps: the opening the points between the fingers need (``clearing_width``), the
-jaws centred on them (``centred_jaws``) and whether the jaws meet their outline inside a
-friction cone (``contacts_antipodal``).
+jaws centred on them (``centred_jaws``), whether the jaws meet their outline inside a friction
+cone (``contacts_antipodal``) and gravity's arm about the jaws (``gravity_lever``).
 """
 
 from __future__ import annotations
@@ -118,7 +118,8 @@ def centred_jaws(points: np.ndarray, position: np.ndarray, orientation: np.ndarr
 
 
 CONTACT_BINS = 4
-"""Strips across the pads' width in which ``contact_slopes`` reads the outline at each jaw."""
+"""Strips across the pads' width (``contact_slopes``) or along their length (``contact_flare``)
+in which the outline is read at each jaw."""
 
 
 def contact_slopes(points: np.ndarray, position: np.ndarray, orientation: np.ndarray,
