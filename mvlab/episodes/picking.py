@@ -390,9 +390,9 @@ class NetworkGraspMethod:
         beyond = self.max_back_off_m is not None and c.back_off_m > self.max_back_off_m
         square = self.contact_mu is None or contacts_antipodal(
             cloud, c.position, c.grasp.quaternion, gripper.geometry, self.contact_mu)
-        levered = self.max_lever_m is not None and gravity_lever(
-            cloud, c.position, c.grasp.quaternion) > self.max_lever_m
-        return 2 * beyond + (not square or levered)
+        steady = square and (self.max_lever_m is None or gravity_lever(
+            cloud, c.position, c.grasp.quaternion) <= self.max_lever_m)
+        return 2 * beyond + (not steady)
 
     def first_feasible(self, world: World, gripper: Gripper, body: int, batch: ViewBatch,
                        order: list[int], cloud: np.ndarray, keep: np.ndarray | None = None,

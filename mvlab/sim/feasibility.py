@@ -181,8 +181,10 @@ def contacts_antipodal(points: np.ndarray, position: np.ndarray, orientation: np
     ``mu``: seen along the approach (``contact_slopes``) and along it (``contact_flare``);
     a test that has too few points to tell passes."""
     slopes = contact_slopes(points, position, orientation, geometry)
+    if slopes is not None and max(slopes) > mu:
+        return False
     flare = contact_flare(points, position, orientation, geometry)
-    return (slopes is None or max(slopes) <= mu) and (flare is None or flare <= mu)
+    return flare is None or flare <= mu
 
 
 def gravity_lever(points: np.ndarray, position: np.ndarray, orientation: np.ndarray) -> float:
