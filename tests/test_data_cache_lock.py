@@ -1,6 +1,7 @@
 """Shared caches under concurrent jobs: two processes asking for the same entries at once."""
 
 import multiprocessing
+import os
 import time
 from pathlib import Path
 
@@ -86,3 +87,86 @@ def test_two_processes_render_one_dataset_once(tmp_path):
     leftovers = [p.name for p in (tmp_path / "shared" / "datasets").iterdir()
                  if "tmp" in p.name or p.name.endswith(".part")]
     assert not leftovers
+
+
+def chunk_worker(root: Path, keys: list[str], log: Path, barrier, out) -> None:
+    def compute(positions: list[int]) -> np.ndarray:
+        time.sleep(0.3)  # an encoder's time per chunk of rows
+        with open(log, "a") as f:
+            f.write("".join(f"{os.getpid()} {keys[i]}\n" for i in positions))
+        return features_of([keys[i] for i in positions])
+
+    barrier.wait()
+    out.put(FeatureCache(root, part_rows=4).get_or_compute_many(KEY, "shared", keys,
+                                                                compute).tolist())
+
+
+def test_two_processes_share_the_chunks_of_one_pack(tmp_path):
+    keys = [str(i) for i in range(40)]
+    log = tmp_path / "computed.txt"
+    results = run_together(chunk_worker, (tmp_path / "shared", keys, log),
+                           (tmp_path / "shared", keys, log))
+    assert results == [features_of(keys).tolist()] * 2
+    lines = [line.split() for line in log.read_text().splitlines()]
+    assert sorted((key for _, key in lines), key=int) == keys  # each row once
+    by_process = {pid: sum(p == pid for p, _ in lines) for pid, _ in lines}
+    assert len(by_process) == 2 and min(by_process.values()) >= 4  # both computed chunks
+    directory = FeatureCache(tmp_path / "shared").directory(KEY)
+    assert not list(directory.glob("pack-shared.part-*"))  # folded into the pack
+
+
+def dataset_features_worker(cache: Path, log: Path, barrier, out) -> None:
+    from mvlab.data.features import dataset_features
+    from mvlab.models.recognition import RecognitionPipeline
+    from mvlab.models.representation import ObjectEncoder
+    from mvlab.views import OrthographicSetup, ProjectionSettings
+
+    phase = ["shared"]
+
+    def depth_encoder(views: np.ndarray) -> np.ndarray:
+        time.sleep(0.2)
+        with open(log, "a") as f:
+            f.write(f"{phase[0]}-{os.getpid()}\n")
+        return np.stack([views.mean(axis=(1, 2)), (views > 0).mean(axis=(1, 2))], axis=1)
+
+    class CountedPasses:
+        """The data set, logging each pass over its views."""
+
+        def __init__(self, views) -> None:
+            self.views, self.key = views, views.key
+
+        def labels(self):
+            return self.views.labels()
+
+        def __len__(self) -> int:
+            return len(self.views)
+
+        def __iter__(self):
+            with open(log, "a") as f:
+                f.write(f"{phase[0]}-pass-{os.getpid()}\n")
+            return iter(self.views)
+
+    source = CountedPasses(sd.synthetic_dataset(SETTINGS, cache, progress=False))
+    pipeline = RecognitionPipeline(OrthographicSetup(), ProjectionSettings(),
+                                   ObjectEncoder("depth", "max", depth_encoder=depth_encoder,
+                                                 depth_settings={"name": "mean-depth"}))
+    barrier.wait()
+    features = dataset_features(source, pipeline, FeatureCache(cache / "features", part_rows=1),
+                                progress=False)
+    phase[0] = "direct"
+    direct = dataset_features(source, pipeline, None, progress=False)
+    out.put((np.asarray(features).tolist(), np.asarray(direct).tolist()))
+
+
+def test_two_jobs_encode_one_dataset_together(tmp_path):
+    """Sweep jobs needing the same views' features split the data set's views between them;
+    each reads the views it encodes in one pass over the recording."""
+    log = tmp_path / "encoded.txt"
+    results = run_together(dataset_features_worker, (tmp_path / "shared", log),
+                           (tmp_path / "shared", log))
+    (shared_a, direct_a), (shared_b, direct_b) = results
+    assert shared_a == shared_b == direct_a == direct_b
+    shared = [line for line in log.read_text().split() if line.startswith("shared-")]
+    encoded = [line for line in shared if "-pass-" not in line]
+    assert len(encoded) == 6 and len(set(encoded)) == 2  # each view once, by both jobs
+    assert len(shared) - len(encoded) == 2  # one pass over the recording each

@@ -109,9 +109,9 @@ def test_a_stopped_pack_computation_keeps_its_parts(tmp_path, rng):
     computed: list[int] = []
 
     def rows(stop_after=None):
-        def fn(positions):
-            for n, p in enumerate(positions):
-                if n == stop_after:
+        def fn(positions):  # called once per chunk of 5 rows
+            for p in positions:
+                if len(computed) == stop_after:
                     raise Interrupted
                 computed.append(p)
                 yield table[p][None]

@@ -122,16 +122,54 @@ def _view_features(source, pipeline, role, encoder, cache, progress) -> np.ndarr
 
 
 def _cached_rows(source, view_ids, key, cache, progress, desc, compute_one) -> np.ndarray:
+    if cache is None:
+        views = iter(source)
+        with progress_bar(views, total=len(view_ids), desc=desc, unit="view",
+                          enabled=progress) as bar:
+            return np.concatenate([compute_one(view)[None] for view in bar])
+    pack = f"ds-{source.key}"
+    reader = _SequentialViews(source)
+    bar = None
+
     def compute(positions: list[int]) -> Iterator[np.ndarray]:
         """Rows of the views at ``positions``, one (1, d) block each, as they are computed."""
-        wanted = set(positions)
-        bar = progress_bar(total=len(positions), desc=desc, unit="view", enabled=progress)
-        for i, view in enumerate(source):
-            if i in wanted:
-                yield compute_one(view)[None]
-                bar.update()
-        bar.close()
+        nonlocal bar
+        if bar is None:  # the views still missing when this job starts computing
+            known = cache.known_keys(key, pack)
+            bar = progress_bar(total=sum(v not in known for v in view_ids), desc=desc,
+                               unit="view", enabled=progress)
+        for view in reader.views(positions):
+            yield compute_one(view)[None]
+            bar.update()
 
-    if cache is None:
-        return np.concatenate(list(compute(list(range(len(view_ids))))))
-    return cache.get_or_compute_many(key, f"ds-{source.key}", view_ids, compute)
+    try:
+        return cache.get_or_compute_many(key, pack, view_ids, compute)
+    finally:
+        reader.close()
+        if bar is not None:
+            bar.close()
+
+
+class _SequentialViews:
+    """The views of ``source`` at increasing positions, asked for in several calls, read in
+    one pass over the source (read again from its start only when asked for an earlier one)."""
+
+    def __init__(self, source) -> None:
+        self.source = source
+        self._views: Iterator | None = None
+        self._next = 0  # position of the view ``_views`` yields next
+
+    def views(self, positions: list[int]) -> Iterator:
+        for position in positions:
+            if self._views is None or position < self._next:
+                self.close()
+                self._views, self._next = iter(self.source), 0
+            for _ in range(position - self._next):
+                next(self._views)
+            self._next = position + 1
+            yield next(self._views)
+
+    def close(self) -> None:
+        if self._views is not None and hasattr(self._views, "close"):
+            self._views.close()
+        self._views = None

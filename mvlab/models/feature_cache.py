@@ -7,34 +7,38 @@ which settings), holding
 * ``pack-<name>.npz``: a consolidated ``keys`` (N,) str array + ``features`` (N, d) matrix for
   a whole data set, the fast path for thousands of objects (one file read per experiment);
 * ``pack-<name>.part-<uuid>.npz``: rows of that pack computed since it was last written, one
-  file per ``part_rows`` rows as they come, so a job stopped in the middle of encoding a data
-  set (hours for some encoders) keeps what it computed; the next computation reads them as
-  part of the pack and folds them in when it writes the pack.
+  file per chunk (the missing rows of ``part_rows`` consecutive items) as they come, so a job
+  stopped in the middle of encoding a data set (hours for some encoders) keeps what it
+  computed; the next computation reads them as part of the pack and folds them in when it
+  writes the pack.
 
 Digests are SHA-256 truncated to 128 bits (hardware-accelerated: about twice blake2b's speed
 here). Nothing is pickled (``allow_pickle=False``). Every write goes to a unique temporary file
 in the same directory followed by ``os.replace``, so concurrent sweep jobs never see a partial
-file; a pack's missing rows are computed and merged holding the pack's lock
-(:mod:`mvlab.data.cache_lock`), so a concurrent job needing the same rows waits and reads them.
+file. Jobs needing the same pack at once split its missing chunks: each chunk is computed
+holding its own lock (:mod:`mvlab.data.cache_lock`), taken only if no other job holds it, and a
+job with nothing left to take waits for the chunks others hold; the parts are folded into the
+pack holding the pack's lock. Two sweep jobs encoding one data set thus use two cores.
 An unreadable or malformed entry emits a :class:`CorruptCacheWarning` and is recomputed.
 """
 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import os
 import re
 import uuid
 import warnings
 import zipfile
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mvlab.data.cache_lock import entry_lock
+from mvlab.data.cache_lock import claim, entry_lock
 from mvlab.record.digest import settings_digest
 
 _PACK_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
@@ -126,39 +130,57 @@ class FeatureCache:
         """(N, d) features for ``item_keys`` from the consolidated pack ``pack``.
 
         ``item_keys`` are per-object identities (e.g. :func:`views_digest`, or a data set item id
-        when the data set itself is content-addressed). Missing rows are computed in one call
+        when the data set itself is content-addressed). Missing rows are computed by
         ``fn(positions)``, with positions into ``item_keys``, returning the (M, d) rows or
-        yielding them in that order as (m, d) blocks; yielded rows are saved as part files every
-        ``part_rows`` rows, and the pack is written with all of them at the end.
+        yielding them in that order as (m, d) blocks. ``fn`` is called once per chunk: the
+        missing positions of ``part_rows`` consecutive items, in increasing order; each chunk is
+        saved as a part file, and the pack is written with all of them at the end. Jobs asking
+        for the same pack at once share its chunks (each computes those no other job holds).
         """
         if not _PACK_NAME.match(pack):
             raise ValueError(f"feature cache pack name {pack!r} must match {_PACK_NAME.pattern}")
         item_keys = [str(k) for k in item_keys]
         path = self.directory(key_parts) / f"pack-{pack}.npz"
         keys, features, rows, missing = self._lookup(path, item_keys)
-        if missing.size:  # under the pack's lock, after another job may have filled it
-            with entry_lock(path):
-                keys, features, rows, missing = self._lookup(path, item_keys)
-                if missing.size:
-                    return self._compute_rows(path, item_keys, fn, features, rows, missing)
-        self.hits += len(item_keys)
+        if missing.size:
+            computed = self._compute_chunks(path, item_keys, fn,
+                                            features.shape[1] if keys.size else None)
+            with entry_lock(path):  # one job at a time folds the parts into the pack
+                keys, features = self._merge_parts(path)
+            index = {k: i for i, k in enumerate(keys.tolist())}
+            rows = np.array([index.get(k, -1) for k in item_keys], dtype=np.int64)
+            if (rows < 0).any():
+                raise RuntimeError(f"feature cache pack {path} lacks {int((rows < 0).sum())} "
+                                   "rows after computing them (parts of another width?)")
+            self.misses += computed
+            self.hits += len(item_keys) - computed
+        else:
+            self.hits += len(item_keys)
         # the whole pack in its own order is returned without a copy
         in_order = rows.size == len(keys) and np.array_equal(rows, np.arange(rows.size))
         return features if in_order else features[rows]
 
+    def known_keys(self, key_parts: Mapping[str, Any], pack: str) -> set[str]:
+        """Item keys that pack ``pack`` and its part files hold (reads keys only)."""
+        return self._known_keys(self.directory(key_parts) / f"pack-{pack}.npz")
+
     def _lookup(self, path: Path, item_keys: list[str]) -> tuple[np.ndarray, ...]:
         """The pack on disk with its part files (keys, features), each item's row in it (-1:
         none), the missing."""
-        keys, features = self._read_with_parts(path)
+        keys, features = self._read_with_parts(path, self._parts(path))
         index = {k: i for i, k in enumerate(keys.tolist())}
         rows = np.array([index.get(k, -1) for k in item_keys], dtype=np.int64)
         return keys, features, rows, np.flatnonzero(rows < 0)
 
-    def _read_with_parts(self, path: Path) -> tuple[np.ndarray, np.ndarray]:
-        """The pack's rows followed by its part files' rows not already in it."""
+    def _read_with_parts(self, path: Path, parts: list[Path]) -> tuple[np.ndarray, np.ndarray]:
+        """The pack's rows followed by the rows of ``parts`` not already in it; a part another
+        job folded into the pack meanwhile is read from the pack again."""
         keys, features = self._read_pack(path)
-        for part in self._parts(path):
-            part_keys, part_features = self._read_pack(part)
+        for part in parts:
+            try:
+                part_keys, part_features = self._read_pack(part, vanished_ok=True)
+            except FileNotFoundError:
+                return self._read_with_parts(path, self._parts(path))
             if not part_keys.size:
                 continue
             if keys.size and part_features.shape[1] != features.shape[1]:
@@ -173,50 +195,81 @@ class FeatureCache:
             features = np.concatenate([features, part_features[fresh].astype(features.dtype)])
         return keys, features
 
+    def _known_keys(self, path: Path) -> set[str]:
+        """Keys of the pack and its part files, without reading their features."""
+        known: set[str] = set()
+        for file in [path, *self._parts(path)]:
+            try:
+                with np.load(file, allow_pickle=False) as data:
+                    known.update(data["keys"].tolist())
+            except FileNotFoundError:
+                if file != path:  # folded into the pack meanwhile
+                    return self._known_keys(path)
+            except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile):
+                continue  # the full read warns about it and recomputes its rows
+        return known
+
     @staticmethod
     def _parts(path: Path) -> list[Path]:
         """The part files of pack ``path``, oldest first."""
-        return sorted(path.parent.glob(f"{path.stem}.part-*.npz"), key=lambda p: p.stat().st_mtime)
+        parts = []
+        for part in path.parent.glob(f"{path.stem}.part-*.npz"):
+            try:
+                parts.append((part.stat().st_mtime, part))
+            except FileNotFoundError:
+                continue
+        return [part for _, part in sorted(parts)]
 
-    def _compute_rows(self, path: Path, item_keys: list[str], fn: Callable, features: np.ndarray,
-                      rows: np.ndarray, missing: np.ndarray) -> np.ndarray:
-        """``fn`` on the missing rows, saved as part files as they come, then merged into the
-        pack; the (N, d) features of every item."""
-        self.hits += len(item_keys) - missing.size
-        what = f"features computed for {path}"
-        result = fn(missing.tolist())
+    def _compute_chunks(self, path: Path, item_keys: list[str], fn: Callable,
+                        width: int | None) -> int:
+        """Compute every missing chunk no other job holds, save each as a part file, wait for
+        those others hold, until the pack and its parts hold every item; rows computed here."""
+        computed = 0
+        while True:
+            known = self._known_keys(path)
+            missing = [i for i, k in enumerate(item_keys) if k not in known]
+            if not missing:
+                return computed
+            busy: list[Path] = []
+            for chunk in _chunks(missing, self.part_rows):
+                lock = path.with_name(f"{path.stem}.rows-{chunk[0] // self.part_rows}")
+                with claim(lock) as mine:
+                    if not mine:
+                        busy.append(lock)
+                        continue
+                    known = self._known_keys(path)  # another job may have done it meanwhile
+                    chunk = [i for i in chunk if item_keys[i] not in known]
+                    if not chunk:
+                        continue
+                    rows = self._rows_of(fn, chunk, path)
+                    if width is not None and rows.shape[1] != width:
+                        raise ValueError(f"pack {path} holds {width}-d features, "
+                                         f"the feature function returned {rows.shape[1]}-d")
+                    width = rows.shape[1]
+                    self._write_part(path, [item_keys[i] for i in chunk], [rows])
+                    computed += len(chunk)
+            if busy and len(busy) == len(list(_chunks(missing, self.part_rows))):
+                with entry_lock(busy[0]):  # every chunk left is another job's: wait for one
+                    pass
+
+    @staticmethod
+    def _rows_of(fn: Callable, positions: list[int], path: Path) -> np.ndarray:
+        """``fn(positions)``'s rows as one checked (len(positions), d) array."""
+        result = fn(positions)
         blocks = [result] if isinstance(result, np.ndarray) else result
         done: list[np.ndarray] = []
-        unsaved: list[np.ndarray] = []
-        count = saved = 0
+        count = 0
         for block in blocks:
-            block = _checked(np.asarray(block), what)
-            if block.ndim != 2 or count + block.shape[0] > missing.size:
-                raise ValueError(f"feature function for pack {path} must give ({missing.size}, "
+            block = _checked(np.asarray(block), f"features computed for {path}")
+            if block.ndim != 2 or count + block.shape[0] > len(positions):
+                raise ValueError(f"feature function for pack {path} must give ({len(positions)}, "
                                  f"d) rows, got a block of {block.shape} after {count} rows")
             done.append(block)
-            unsaved.append(block)
             count += block.shape[0]
-            if count - saved >= self.part_rows and count < missing.size:
-                self._write_part(path, [item_keys[i] for i in missing[saved:count]], unsaved)
-                unsaved, saved = [], count
-        if count != missing.size:
-            raise ValueError(f"feature function for pack {path} must give ({missing.size}, d) "
+        if count != len(positions):
+            raise ValueError(f"feature function for pack {path} must give ({len(positions)}, d) "
                              f"rows, gave {count}")
-        computed = np.concatenate(done) if len(done) > 1 else done[0]
-        if missing.size < len(item_keys) and features.shape[1] != computed.shape[1]:
-            raise ValueError(
-                f"pack {path} holds {features.shape[1]}-d features, "
-                f"the feature function returned {computed.shape[1]}-d"
-            )
-        self.misses += missing.size
-        self._merge_pack(path, [item_keys[i] for i in missing], computed)
-        result = np.empty((len(item_keys), computed.shape[1]), dtype=computed.dtype)
-        if missing.size < len(item_keys):
-            present = rows >= 0
-            result[present] = features[rows[present]]
-        result[missing] = computed
-        return result
+        return np.concatenate(done) if len(done) > 1 else done[0]
 
     def _write_part(self, path: Path, keys: list[str], blocks: list[np.ndarray]) -> None:
         part = path.with_name(f"{path.stem}.part-{uuid.uuid4().hex}.npz")
@@ -237,9 +290,12 @@ class FeatureCache:
             return None
         return features
 
-    def _read_pack(self, path: Path) -> tuple[np.ndarray, np.ndarray]:
+    def _read_pack(self, path: Path, vanished_ok: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """(keys, features) of a pack or part file; empty if it is absent or corrupt (with a
+        warning). ``vanished_ok``: a file that disappears while it is read raises
+        FileNotFoundError (a part another job just folded into the pack)."""
         empty = (np.empty(0, dtype=str), np.empty((0, 0)))
-        if not path.is_file():
+        if not path.is_file() and not vanished_ok:
             return empty
         try:
             with np.load(path, allow_pickle=False) as data:
@@ -249,6 +305,10 @@ class FeatureCache:
                 raise ValueError(f"keys must be a 1-D str array, got {keys.dtype} {keys.shape}")
             if features.ndim != 2 or features.shape[0] != keys.shape[0]:
                 raise ValueError(f"features {features.shape} do not match {keys.shape[0]} keys")
+        except FileNotFoundError:
+            if vanished_ok:
+                raise
+            return empty
         except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as err:
             warnings.warn(
                 f"feature cache pack {path} is corrupt ({err}); recomputing",
@@ -258,23 +318,25 @@ class FeatureCache:
             return empty
         return keys, features
 
-    def _merge_pack(self, path: Path, new_keys: list[str], new_features: np.ndarray) -> None:
-        """Append rows to the pack and its part files as they are on disk now (another job may
-        have grown them), write it, then remove the part files (every part is written, and the
-        pack merged, under the pack's lock)."""
-        keys, features = self._read_with_parts(path)
-        if features.shape[0] and features.shape[1] == new_features.shape[1]:
-            known = set(keys.tolist())
-            fresh = np.array([k not in known for k in new_keys], dtype=bool)
-            keys = np.concatenate([keys, np.array(new_keys)[fresh]])
-            features = np.concatenate([features, new_features[fresh].astype(features.dtype)])
-        else:
-            keys, features = np.array(new_keys), new_features
-        keys = keys.astype(str)
+    def _merge_parts(self, path: Path) -> tuple[np.ndarray, np.ndarray]:
+        """Fold the part files on disk now into the pack (under the pack's lock), remove them;
+        the pack's keys and features. Parts written while it runs stay for the next merge."""
         parts = self._parts(path)
+        if not parts:
+            return self._read_pack(path)
+        keys, features = self._read_with_parts(path, parts)
+        keys = keys.astype(str)
         _atomic_write(path, lambda f: np.savez(f, keys=keys, features=features, allow_pickle=False))
         for part in parts:
             part.unlink(missing_ok=True)
+        return keys, features
+
+
+def _chunks(positions: list[int], size: int) -> Iterator[list[int]]:
+    """``positions`` (increasing) grouped by the block of ``size`` consecutive items they
+    fall in: the same chunks in every job that asks for the same items."""
+    for _, chunk in itertools.groupby(positions, key=lambda i: i // size):
+        yield list(chunk)
 
 
 def _checked(features: np.ndarray, what: str) -> np.ndarray:
