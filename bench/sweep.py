@@ -19,6 +19,12 @@ end (workers already up: scheduling, handing configs and results over, idle work
 end). Timings are noisy on a machine whose cores other work shares: load averages before and
 after are recorded.
 
+Shared encoding: a 2-job sweep whose jobs need one data set's features (RGB orbit views of a
+10-category library through EfficientNet-Lite0, max and append pooling), from a cache holding
+the rendered data set but no features, serial (the second job reads what the first encoded)
+against joblib with 2 workers (the jobs split the pack's chunks); each job's count of views it
+encoded is read from its log.
+
     .venv/bin/python bench/sweep.py --json recordings/bench/sweep.json
 """
 
@@ -27,6 +33,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -67,6 +75,43 @@ def sweep(name: str, jobs: int, work: Path, launcher: list[str], job: list[str],
             "job_s_mean": sum(job_s) / jobs}
 
 
+SHARED_JOB = ["task=open_ended", "views=orbit", "modality=rgb", "pooling=max,append",
+              "experiments=1", "dataset.categories=10", "dataset.instances_per_category=2",
+              "torch_threads=1"]
+ENCODED = re.compile(r"rgb views \([^)]*\): (\d+) views in")
+
+
+def shared_encoding(work: Path, workers: int, repeats: int) -> dict:
+    """Serial against joblib on SHARED_JOB's 2 jobs, each round from a cache without features;
+    the round of median wall time of each, with the views each job encoded."""
+    cache = work / "cache-shared"
+    launchers = {"serial": [],
+                 "joblib": ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={workers}"]}
+    runs: dict[str, list[dict]] = {name: [] for name in launchers}
+
+    def timed(name: str, launcher: list[str]) -> dict:
+        shutil.rmtree(cache / "features", ignore_errors=True)
+        sweep_dir = work / name
+        command = [sys.executable, "-m", "mvlab.run.app", "-m", *SHARED_JOB, f"cache_dir={cache}",
+                   f"hydra.sweep.dir={sweep_dir}", *launcher]
+        start = time.perf_counter()
+        result = subprocess.run(command, cwd=work, capture_output=True, text=True)
+        wall = time.perf_counter() - start
+        if result.returncode != 0:
+            raise SystemExit(f"shared-encoding {name} sweep failed:\n{result.stderr[-3000:]}")
+        logs = [(sweep_dir / str(i) / "app.log").read_text() for i in range(2)]
+        encoded = [sum(int(n) for n in ENCODED.findall(log)) for log in logs]
+        return {"wall_s": wall, "encoded_views": encoded}
+
+    timed("shared-prime", [])  # renders the data set into the cache (not timed)
+    for r in range(repeats):
+        for name, launcher in launchers.items():
+            runs[name].append(timed(f"shared-{name}-{r}", launcher))
+    rows = {name: median_row(r) for name, r in runs.items()}
+    rows["joblib"]["speedup"] = rows["serial"]["wall_s"] / rows["joblib"]["wall_s"]
+    return rows
+
+
 def with_overhead(row: dict, workers: int, jobs: int, serial_wall: float) -> dict:
     busy = sum(row["job_s"])
     row.update(workers=workers, speedup=serial_wall / row["wall_s"],
@@ -93,6 +138,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3,
                         help="rounds of serial, joblib, Ray in turn; each launcher's run of "
                              "median wall time is reported")
+    parser.add_argument("--shared-repeats", type=int, default=2,
+                        help="rounds of the shared-encoding sweep, serial and joblib in turn")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
 
@@ -112,6 +159,7 @@ def main() -> None:
                 runs["ray"].append(sweep(f"ray-{r}", args.jobs, work, [
                     "hydra/launcher=ray",
                     f"hydra.launcher.ray.init.address={env['RAY_ADDRESS']}"], job, env=env))
+        shared = shared_encoding(work, args.workers, args.shared_repeats)
     rows = {name: median_row(r) for name, r in runs.items()}
     rows["ray"]["cluster_start_s"] = sum(cluster_start_s) / len(cluster_start_s)
     serial_wall = rows["serial"]["wall_s"]
@@ -128,11 +176,17 @@ def main() -> None:
               f"{row['dispatch_overhead_per_job_s']:14.2f}  "
               + " ".join(f"{w:.1f}" for w in row["walls_s"]))
     print(f"ray cluster start (before its sweep, mean): {rows['ray']['cluster_start_s']:.1f} s")
+    print("shared encoding, 2 jobs needing one data set's features (views each job encoded):")
+    for name, row in shared.items():
+        print(f"{name:8} wall {row['wall_s']:6.1f} s  encoded {row['encoded_views']}  every "
+              "round's wall s " + " ".join(f"{w:.1f}" for w in row["walls_s"]))
+    print(f"joblib over serial: {shared['joblib']['speedup']:.2f}x")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
             "jobs": args.jobs, "repeats": args.repeats, "cpus": os.cpu_count(),
-            "load_before": load_before, "load_after": os.getloadavg(), "job": job, **rows},
+            "load_before": load_before, "load_after": os.getloadavg(), "job": job, **rows,
+            "shared_encoding": {"job": SHARED_JOB, **shared}},
             indent=2))
 
 

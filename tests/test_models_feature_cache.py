@@ -154,3 +154,11 @@ def test_corrupt_pack_is_recomputed(tmp_path):
         cache.get_or_compute_many(SETTINGS, "../escape", ["a"], fn)
     with pytest.raises(ValueError, match=r"must give \(1, d\) rows"):
         cache.get_or_compute_many(SETTINGS, "toy", ["c"], lambda p: np.ones(2))
+
+
+def test_chunks_split_a_pack_for_many_jobs_within_the_part_limit(tmp_path):
+    cache = FeatureCache(tmp_path)  # part_rows 512
+    assert cache.chunk_rows(11016) == 345  # the 51-category library: 32 chunks
+    assert cache.chunk_rows(720) == 64 and cache.chunk_rows(10) == 64
+    assert cache.chunk_rows(100_000) == 512
+    assert FeatureCache(tmp_path, part_rows=5).chunk_rows(23) == 5

@@ -7,9 +7,9 @@ which settings), holding
 * ``pack-<name>.npz``: a consolidated ``keys`` (N,) str array + ``features`` (N, d) matrix for
   a whole data set, the fast path for thousands of objects (one file read per experiment);
 * ``pack-<name>.part-<uuid>.npz``: rows of that pack computed since it was last written, one
-  file per chunk (the missing rows of ``part_rows`` consecutive items) as they come, so a job
-  stopped in the middle of encoding a data set (hours for some encoders) keeps what it
-  computed; the next computation reads them as part of the pack and folds them in when it
+  file per chunk (the missing rows of at most ``part_rows`` consecutive items) as they come,
+  so a job stopped in the middle of encoding a data set (hours for some encoders) keeps what
+  it computed; the next computation reads them as part of the pack and folds them in when it
   writes the pack.
 
 Digests are SHA-256 truncated to 128 bits (hardware-accelerated: about twice blake2b's speed
@@ -42,6 +42,8 @@ from mvlab.data.cache_lock import claim, entry_lock
 from mvlab.record.digest import settings_digest
 
 _PACK_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
+CHUNKS_PER_PACK = 32  # a pack's items in about this many chunks: work for as many jobs at once
+MIN_CHUNK_ROWS = 64  # fewer rows per part file than this only when ``part_rows`` is smaller
 
 
 class CorruptCacheWarning(UserWarning):
@@ -75,8 +77,9 @@ def _atomic_write(path: Path, write: Callable[[Any], None]) -> None:
 class FeatureCache:
     """Features on disk under ``root``, keyed by encoder settings and view content.
 
-    ``hits`` and ``misses`` count objects served from disk and computed; ``part_rows``: rows
-    of a pack computation kept on disk at a time (a part file) before the pack is written.
+    ``hits`` and ``misses`` count objects served from disk and computed; ``part_rows``: the
+    most rows of a pack computation kept on disk at a time (a part file, one chunk) before the
+    pack is written.
     """
 
     def __init__(self, root: str | Path, part_rows: int = 512) -> None:
@@ -86,6 +89,11 @@ class FeatureCache:
         self.part_rows = part_rows
         self.hits = 0
         self.misses = 0
+
+    def chunk_rows(self, items: int) -> int:
+        """Rows per chunk of a pack of ``items`` items: about CHUNKS_PER_PACK chunks, each of
+        at least MIN_CHUNK_ROWS and at most ``part_rows`` rows."""
+        return min(self.part_rows, max(MIN_CHUNK_ROWS, -(-items // CHUNKS_PER_PACK)))
 
     def directory(self, key_parts: Mapping[str, Any]) -> Path:
         """The settings directory for ``key_parts``, created with its ``settings.json``."""
@@ -133,7 +141,7 @@ class FeatureCache:
         when the data set itself is content-addressed). Missing rows are computed by
         ``fn(positions)``, with positions into ``item_keys``, returning the (M, d) rows or
         yielding them in that order as (m, d) blocks. ``fn`` is called once per chunk: the
-        missing positions of ``part_rows`` consecutive items, in increasing order; each chunk is
+        missing positions of ``chunk_rows(N)`` consecutive items, in increasing order; each is
         saved as a part file, and the pack is written with all of them at the end. Jobs asking
         for the same pack at once share its chunks (each computes those no other job holds).
         """
@@ -231,8 +239,9 @@ class FeatureCache:
             if not missing:
                 return computed
             busy: list[Path] = []
-            for chunk in _chunks(missing, self.part_rows):
-                lock = path.with_name(f"{path.stem}.rows-{chunk[0] // self.part_rows}")
+            size = self.chunk_rows(len(item_keys))
+            for chunk in _chunks(missing, size):
+                lock = path.with_name(f"{path.stem}.rows-{chunk[0] // size}")
                 with claim(lock) as mine:
                     if not mine:
                         busy.append(lock)
@@ -248,7 +257,7 @@ class FeatureCache:
                     width = rows.shape[1]
                     self._write_part(path, [item_keys[i] for i in chunk], [rows])
                     computed += len(chunk)
-            if busy and len(busy) == len(list(_chunks(missing, self.part_rows))):
+            if busy and len(busy) == len(list(_chunks(missing, size))):
                 with entry_lock(busy[0]):  # every chunk left is another job's: wait for one
                     pass
 
