@@ -119,11 +119,11 @@ recognition-table: $(STAMP)
 # LAUNCHER=joblib (this machine, 2 jobs at a time), ray (a running cluster: `ray start --head`,
 # address via LAUNCH_ARGS) or submitit_slurm (LAUNCH_ARGS=hydra.launcher.partition=NAME ...).
 # The runs of recognition-table and grasp-table as sweeps under recordings/paper, then every
-# README table from those recordings. resume=true: re-running after an interruption runs only
+# README results block and docs/figures from those recordings (make report over them). resume=true: re-running after an interruption runs only
 # the unfinished jobs. Paths are absolute because cluster workers do not share this directory.
 # One torch thread per job where a job gets one core (joblib's 2 workers, Ray's num_cpus=1).
 # The encoder sweep lists Lite2 and the three-network stack first: its first two jobs then
-# encode with different networks at once (a stack's part another job is computing waits for it).
+# encode with different networks at once (jobs needing the same network's features split them).
 # Its two halves run alone too: paper-recognition (several hours on 2 cores), paper-grasp (the
 # grasp grid, about 45 minutes on 2 cores).
 LAUNCHER ?= joblib
@@ -137,6 +137,7 @@ TUNED := views=sphere modality=rgb modality.sharpen=6 task.alpha=1e-12
 PAPER_GRASP := task=grasp_eval task.progress=false torch_threads=1 \
 	task.object_root=$(abspath $(CURDIR)/../shared/ycb)
 paper: paper-recognition paper-grasp
+	$(BIN)/python -m analysis.report $(PAPER) -o docs/figures --readme README.md
 
 paper-recognition: $(STAMP)
 	$(SWEEP) task=open_ended $(SETUPS) hydra.sweep.dir=$(PAPER)/recognition/learned
