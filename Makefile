@@ -124,8 +124,8 @@ recognition-table: $(STAMP)
 # One torch thread per job where a job gets one core (joblib's 2 workers, Ray's num_cpus=1).
 # The encoder sweep lists Lite2 and the three-network stack first: its first two jobs then
 # encode with different networks at once (jobs needing the same network's features split them).
-# Its two halves run alone too: paper-recognition (several hours on 2 cores), paper-grasp (the
-# grasp grid, about 45 minutes on 2 cores).
+# Its two halves run alone too: paper-recognition (1 h 46 min on 2 cores from a cache without
+# features, session 20), paper-grasp (the grasp grid, about 40 minutes on 2 cores).
 LAUNCHER ?= joblib
 LAUNCH_ARGS_joblib := hydra.launcher.n_jobs=2 torch_threads=1
 LAUNCH_ARGS_ray := hydra.launcher.ray.init.address=auto torch_threads=1
@@ -137,7 +137,7 @@ TUNED := views=sphere modality=rgb modality.sharpen=6 task.alpha=1e-12
 PAPER_GRASP := task=grasp_eval task.progress=false torch_threads=1 \
 	task.object_root=$(abspath $(CURDIR)/../shared/ycb)
 paper: paper-recognition paper-grasp
-	$(BIN)/python -m analysis.report $(PAPER) -o docs/figures --readme README.md
+	$(BIN)/python -m analysis.report recordings/paper -o docs/figures --readme README.md
 
 paper-recognition: $(STAMP)
 	$(SWEEP) task=open_ended $(SETUPS) hydra.sweep.dir=$(PAPER)/recognition/learned
