@@ -123,8 +123,7 @@ def _view_features(source, pipeline, role, encoder, cache, progress) -> np.ndarr
 
 def _cached_rows(source, view_ids, key, cache, progress, desc, compute_one) -> np.ndarray:
     if cache is None:
-        views = iter(source)
-        with progress_bar(views, total=len(view_ids), desc=desc, unit="view",
+        with progress_bar(source, total=len(view_ids), desc=desc, unit="view",
                           enabled=progress) as bar:
             return np.concatenate([compute_one(view)[None] for view in bar])
     pack = f"ds-{source.key}"
