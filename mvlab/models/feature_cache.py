@@ -181,9 +181,12 @@ class FeatureCache:
         return keys, features, rows, np.flatnonzero(rows < 0)
 
     def _read_with_parts(self, path: Path, parts: list[Path]) -> tuple[np.ndarray, np.ndarray]:
-        """The pack's rows followed by the rows of ``parts`` not already in it; a part another
-        job folded into the pack meanwhile is read from the pack again."""
+        """The pack's rows followed by the rows of ``parts`` not already in it, joined once; a
+        part another job folded into the pack meanwhile is read from the pack again."""
         keys, features = self._read_pack(path)
+        key_blocks, feature_blocks = [keys], [features]
+        seen = set(keys.tolist())
+        width = features.shape[1] if keys.size else None
         for part in parts:
             try:
                 part_keys, part_features = self._read_pack(part, vanished_ok=True)
@@ -191,17 +194,22 @@ class FeatureCache:
                 return self._read_with_parts(path, self._parts(path))
             if not part_keys.size:
                 continue
-            if keys.size and part_features.shape[1] != features.shape[1]:
+            if width is not None and part_features.shape[1] != width:
                 warnings.warn(f"feature cache part {part} does not match its pack's width; "
                               "recomputing its rows", CorruptCacheWarning, stacklevel=4)
                 continue
-            if not keys.size:
-                keys, features = part_keys, part_features
-                continue
-            fresh = ~np.isin(part_keys, keys)
-            keys = np.concatenate([keys, part_keys[fresh]])
-            features = np.concatenate([features, part_features[fresh].astype(features.dtype)])
-        return keys, features
+            width = part_features.shape[1]
+            fresh = np.array([k not in seen for k in part_keys.tolist()], dtype=bool)
+            seen.update(part_keys.tolist())
+            key_blocks.append(part_keys[fresh])
+            feature_blocks.append(part_features[fresh])
+        if len(key_blocks) == 1 or width is None:
+            return keys, features
+        if not keys.size:  # no pack yet: the parts alone, in the first part's dtype
+            key_blocks, feature_blocks = key_blocks[1:], feature_blocks[1:]
+        dtype = feature_blocks[0].dtype
+        return (np.concatenate(key_blocks),
+                np.concatenate([b.astype(dtype, copy=False) for b in feature_blocks]))
 
     def _known_keys(self, path: Path) -> set[str]:
         """Keys of the pack and its part files, without reading their features."""
@@ -240,7 +248,8 @@ class FeatureCache:
                 return computed
             busy: list[Path] = []
             size = self.chunk_rows(len(item_keys))
-            for chunk in _chunks(missing, size):
+            chunks = list(_chunks(missing, size))
+            for chunk in chunks:
                 lock = path.with_name(f"{path.stem}.rows-{chunk[0] // size}")
                 with claim(lock) as mine:
                     if not mine:
@@ -257,7 +266,7 @@ class FeatureCache:
                     width = rows.shape[1]
                     self._write_part(path, [item_keys[i] for i in chunk], [rows])
                     computed += len(chunk)
-            if busy and len(busy) == len(list(_chunks(missing, size))):
+            if busy and len(busy) == len(chunks):
                 with entry_lock(busy[0]):  # every chunk left is another job's: wait for one
                     pass
 
